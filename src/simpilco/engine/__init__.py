@@ -1,0 +1,91 @@
+"""The probabilistic engine: GP dynamics, moment matching, policies, costs, propagation.
+
+It knows Gaussians, kernels and policies, and nothing about which system
+it serves. Everything is float64 JAX; the public functions are jitted.
+
+Public API:
+
+* GP: :func:`fit_gp`, :func:`predict`, :func:`posterior`,
+  :func:`log_marginal_likelihood`, :class:`GPPosterior`.
+* Moment matching at a Gaussian input: :func:`gp_moments` (mean,
+  covariance, input-output coefficient), :func:`augment_angles`,
+  :func:`squash_moments`, the ``moments`` method of the policies.
+* Policies: :class:`RBFPolicy`, :class:`LinearPolicy`.
+* Cost: :class:`SaturatingCost`, :func:`expected_cost`.
+* Propagation: :func:`predict_trajectory`, :func:`expected_return`,
+  :func:`expected_return_and_grad`, :class:`Reference`.
+"""
+
+from simpilco.engine.cost import SaturatingCost, cost, expected_cost, expected_cost_augmented
+from simpilco.engine.gaussian import Gaussian, MomentMatch
+from simpilco.engine.gp import (
+    GPData,
+    GPFit,
+    GPHyperparameters,
+    GPPosterior,
+    fit_gp,
+    log_marginal_likelihood,
+    make_data,
+    noise_variance,
+    optimise_hyperparameters,
+    posterior,
+    predict,
+)
+from simpilco.engine.moment_matching import gp_mean_moments, gp_moments
+from simpilco.engine.policies import (
+    LinearParams,
+    LinearPolicy,
+    RBFParams,
+    RBFPolicy,
+    squash,
+    squash_moments,
+)
+from simpilco.engine.propagation import (
+    Prediction,
+    Reference,
+    dynamics_features,
+    expected_return,
+    expected_return_and_grad,
+    predict_trajectory,
+    zero_reference,
+)
+from simpilco.engine.trig import augment_angles, feature_moments, features, sin_moments
+
+__all__ = [
+    "Gaussian",
+    "MomentMatch",
+    "GPData",
+    "GPFit",
+    "GPHyperparameters",
+    "GPPosterior",
+    "fit_gp",
+    "log_marginal_likelihood",
+    "make_data",
+    "noise_variance",
+    "optimise_hyperparameters",
+    "posterior",
+    "predict",
+    "gp_moments",
+    "gp_mean_moments",
+    "augment_angles",
+    "feature_moments",
+    "features",
+    "sin_moments",
+    "RBFPolicy",
+    "RBFParams",
+    "LinearPolicy",
+    "LinearParams",
+    "squash",
+    "squash_moments",
+    "SaturatingCost",
+    "cost",
+    "expected_cost",
+    "expected_cost_augmented",
+    "Prediction",
+    "Reference",
+    "dynamics_features",
+    "expected_return",
+    "expected_return_and_grad",
+    "predict_trajectory",
+    "zero_reference",
+]

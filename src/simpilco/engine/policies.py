@@ -1,0 +1,194 @@
+"""Policies and their moments for a Gaussian state: RBF and linear, sine-squashed.
+
+A policy maps a state ``x`` to a control in ``[-u_max, u_max]`` in three
+stages: features ``f(x) = [x without angles, sin(angles), cos(angles)]``,
+a pre-squash control ``z = g(f)`` and the squashing (thesis eq. 4.2)
+
+.. math::  \\sigma(z) = u_{max} \\frac{9 \\sin z + \\sin 3z}{8}.
+
+* RBF (PILCO's controller, ``conGauss``/``gp2``): ``g`` is the posterior mean
+  of a GP with signal variance 1 and noise standard deviation 0.01 whose
+  pseudo-inputs are the centres ``c_i`` and pseudo-targets ``t_i``:
+  ``g_a(f) = sum_i beta_ai k_a(c_i, f)``, ``beta_a = (K_a + 0.01^2 I)^{-1} t_a``.
+  Its moments come from :func:`~simpilco.engine.moment_matching.gp_mean_moments`.
+* Linear: ``g(f) = W f + b``, whose moments are exact.
+
+Moments of the squashing are exact (:func:`squash_moments`). Every
+``moments`` method returns a :class:`MomentMatch` whose coefficient ``V``
+is with respect to the raw state, so ``Cov[x, u] = S V``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from simpilco.engine.gaussian import MomentMatch, chain, symmetrise
+from simpilco.engine.moment_matching import gp_mean_moments
+from simpilco.engine.trig import feature_indices, feature_moments, features, sin_moments
+
+__all__ = [
+    "RBFParams",
+    "LinearParams",
+    "RBFPolicy",
+    "LinearPolicy",
+    "squash",
+    "squash_moments",
+]
+
+RBF_SIGNAL_STD = 1.0
+"""Fixed signal standard deviation of the RBF policy's GP (PILCO default)."""
+RBF_NOISE_STD = 0.01
+"""Fixed noise standard deviation of the RBF policy's GP (PILCO default)."""
+
+
+def squash(z: jnp.ndarray, u_max: float) -> jnp.ndarray:
+    """``u_max (9 sin z + sin 3z) / 8`` (thesis eq. 4.2)."""
+    return u_max * (9.0 * jnp.sin(z) + jnp.sin(3.0 * z)) / 8.0
+
+
+def squash_moments(mean: jnp.ndarray, cov: jnp.ndarray, u_max: float) -> MomentMatch:
+    """Exact moments of :func:`squash` applied elementwise to ``z ~ N(mean, cov)``.
+
+    ``u = G y`` with ``y = [sin z, sin 3z]`` and ``G = u_max [9/8 I, 1/8 I]``;
+    the moments of ``y`` come from :func:`~simpilco.engine.trig.sin_moments`.
+    """
+    F = mean.shape[0]
+    eye = jnp.eye(F, dtype=mean.dtype)
+    y = sin_moments(mean, cov, jnp.concatenate([eye, 3.0 * eye]), jnp.zeros(2 * F))
+    G = u_max * jnp.concatenate([9.0 / 8.0 * eye, 1.0 / 8.0 * eye], axis=1)
+    return MomentMatch(G @ y.mean, symmetrise(G @ y.cov @ G.T), y.input_output @ G.T)
+
+
+class RBFParams(NamedTuple):
+    """Parameters of :class:`RBFPolicy` (a pytree).
+
+    Attributes:
+        centres: ``(N, P)`` pseudo-inputs in feature space.
+        targets: ``(N, F)`` pseudo-targets (pre-squash controls).
+        log_lengthscales: ``(F, P)``.
+    """
+
+    centres: jnp.ndarray
+    targets: jnp.ndarray
+    log_lengthscales: jnp.ndarray
+
+
+class LinearParams(NamedTuple):
+    """Parameters of :class:`LinearPolicy`: ``weight (F, P)``, ``bias (F,)``."""
+
+    weight: jnp.ndarray
+    bias: jnp.ndarray
+
+
+def _rbf_beta(params: RBFParams) -> jnp.ndarray:
+    """``(F, N)`` weights ``(K_a + sn^2 I)^{-1} t_a`` of the policy's GP."""
+
+    def one(log_l, t):
+        c = params.centres * jnp.exp(-log_l)
+        sq = (c * c).sum(1)
+        d = jnp.maximum(sq[:, None] + sq[None, :] - 2.0 * c @ c.T, 0.0)
+        K = RBF_SIGNAL_STD**2 * jnp.exp(-0.5 * d) + RBF_NOISE_STD**2 * jnp.eye(c.shape[0])
+        return jnp.linalg.solve(K, t)
+
+    return jax.vmap(one, in_axes=(0, 1))(params.log_lengthscales, params.targets)
+
+
+@dataclass(frozen=True)
+class _Policy:
+    """Shared static description: dimensions, angle coordinates, bound."""
+
+    state_dim: int
+    control_dim: int
+    u_max: float
+    angle_indices: tuple[int, ...] = field(default_factory=tuple)
+
+    @property
+    def feature_dim(self) -> int:
+        """Number of features ``P`` (each angle becomes two)."""
+        return len(feature_indices(self.state_dim, self.angle_indices))
+
+    def _finish(self, feats: MomentMatch, pre: MomentMatch) -> MomentMatch:
+        u = squash_moments(pre.mean, pre.cov, self.u_max)
+        return chain(chain(feats, pre), u)
+
+
+@dataclass(frozen=True)
+class RBFPolicy(_Policy):
+    """PILCO's RBF controller with sine squashing (static description, hashable).
+
+    Attributes:
+        n_centres: number of basis functions ``N`` (PILCO: 20 for the
+            pendulum, 10 for the cart-pole).
+    """
+
+    n_centres: int = 10
+
+    def init_params(self, seed: int, state_mean, state_cov) -> RBFParams:
+        """PILCO's initialisation: centres are features of states drawn from
+        ``N(state_mean, state_cov)``, targets are ``0.1 N(0, 1)``, lengthscales 1."""
+        rng = np.random.default_rng(seed)
+        states = rng.multivariate_normal(
+            np.asarray(state_mean), np.asarray(state_cov), self.n_centres
+        )
+        centres = features(jnp.asarray(states), self.angle_indices)
+        targets = 0.1 * rng.standard_normal((self.n_centres, self.control_dim))
+        log_l = jnp.zeros((self.control_dim, self.feature_dim))
+        return RBFParams(centres, jnp.asarray(targets), log_l)
+
+    def pre_squash(self, params: RBFParams, state: jnp.ndarray) -> jnp.ndarray:
+        """Pre-squash control ``g(f(x))`` at a deterministic state ``(D,)``."""
+        f = features(state, self.angle_indices)
+        diff = (params.centres[None, :, :] - f[None, None, :]) * jnp.exp(-params.log_lengthscales)[
+            :, None, :
+        ]
+        k = RBF_SIGNAL_STD**2 * jnp.exp(-0.5 * (diff * diff).sum(-1))  # (F, N)
+        return (k * _rbf_beta(params)).sum(1)
+
+    def __call__(self, params: RBFParams, state: jnp.ndarray) -> jnp.ndarray:
+        """Control ``(F,)`` at a deterministic state ``(D,)``."""
+        return squash(self.pre_squash(params, state), self.u_max)
+
+    def moments(self, params: RBFParams, mean: jnp.ndarray, cov: jnp.ndarray) -> MomentMatch:
+        """Moments of the control for ``x ~ N(mean, cov)``; ``V`` w.r.t. ``x``."""
+        feats = feature_moments(mean, cov, self.angle_indices)
+        log_sf = jnp.full(self.control_dim, jnp.log(RBF_SIGNAL_STD))
+        pre = gp_mean_moments(
+            params.centres,
+            _rbf_beta(params),
+            params.log_lengthscales,
+            log_sf,
+            feats.mean,
+            feats.cov,
+        )
+        return self._finish(feats, pre)
+
+
+@dataclass(frozen=True)
+class LinearPolicy(_Policy):
+    """Linear controller ``sigma(W f(x) + b)`` (static description, hashable)."""
+
+    def init_params(self, seed: int, state_mean=None, state_cov=None) -> LinearParams:
+        """Small random weights ``0.1 N(0, 1)``, zero bias."""
+        rng = np.random.default_rng(seed)
+        w = 0.1 * rng.standard_normal((self.control_dim, self.feature_dim))
+        return LinearParams(jnp.asarray(w), jnp.zeros(self.control_dim))
+
+    def pre_squash(self, params: LinearParams, state: jnp.ndarray) -> jnp.ndarray:
+        """Pre-squash control ``W f(x) + b`` at a deterministic state."""
+        return params.weight @ features(state, self.angle_indices) + params.bias
+
+    def __call__(self, params: LinearParams, state: jnp.ndarray) -> jnp.ndarray:
+        """Control ``(F,)`` at a deterministic state ``(D,)``."""
+        return squash(self.pre_squash(params, state), self.u_max)
+
+    def moments(self, params: LinearParams, mean: jnp.ndarray, cov: jnp.ndarray) -> MomentMatch:
+        """Moments of the control for ``x ~ N(mean, cov)``; ``V`` w.r.t. ``x``."""
+        feats = feature_moments(mean, cov, self.angle_indices)
+        W = params.weight
+        pre = MomentMatch(W @ feats.mean + params.bias, symmetrise(W @ feats.cov @ W.T), W.T)
+        return self._finish(feats, pre)

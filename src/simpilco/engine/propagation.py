@@ -1,0 +1,184 @@
+"""Long-term prediction of a Gaussian state and the expected return ``J(theta)``.
+
+The state distribution is propagated over the horizon by moment matching
+(Deisenroth, Fox & Rasmussen 2015, sec. 4; thesis sec. 3.2). To cover both
+standard PILCO and the thesis' difference method, the GP models a state
+``s`` that is offset from the real state by a deterministic reference
+trajectory ``(x^A_t, u^A_t)``:
+
+.. math::  x^R_t = x^A_t + s_t, \\qquad u^D_t = u^R_t - u^A_t
+           \\qquad \\text{(thesis eq. 3.4)}.
+
+One step from ``s_t ~ N(m, S)``:
+
+1. the policy sees the real state ``x^R_t ~ N(m + x^A_t, S)`` and yields
+   ``u^R_t`` with moments and ``Cov[s, u] = S V_u``;
+2. the joint ``q = [s_t, u^D_t]`` is Gaussian with cross-covariance
+   ``S V_u``;
+3. the GP input is the feature vector of ``q`` (angles of ``s`` as sin
+   and cos); the GP returns the moments of ``Delta = s_{t+1} - s_t`` and
+   ``Cov[q, Delta]`` (eq. 3.9-3.12 at a Gaussian input);
+4. ``m' = m + mu_Delta``,
+   ``S' = S + Sigma_Delta + Cov[s, Delta] + Cov[s, Delta]^T``;
+5. the cost is taken of the real state ``x^R_{t+1} ~ N(m' + x^A_{t+1}, S')``
+   (eq. 3.5-3.7, 3.13).
+
+With a zero reference this is PILCO's ``propagate.m``. The expected return
+is ``J = sum_{t=1}^{H} E[c(x^R_t)]`` (eq. 3.1/3.7, the constant ``t = 0``
+term dropped) and ``dJ/dtheta`` comes from reverse-mode autodiff through
+the whole ``lax.scan`` (eq. 3.15-3.20); each step is checkpointed so the
+``n x n`` kernel products are recomputed, not stored, in the backward pass.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from functools import partial
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from simpilco.engine.cost import SaturatingCost, expected_cost
+from simpilco.engine.gaussian import Gaussian, MomentMatch, symmetrise
+from simpilco.engine.gp import GPPosterior
+from simpilco.engine.moment_matching import gp_moments
+from simpilco.engine.trig import feature_moments, features
+
+__all__ = [
+    "Reference",
+    "Prediction",
+    "zero_reference",
+    "dynamics_features",
+    "predict_trajectory",
+    "expected_return",
+    "expected_return_and_grad",
+]
+
+
+class Reference(NamedTuple):
+    """Deterministic reference trajectory (zeros for plain PILCO).
+
+    Attributes:
+        states: ``(H + 1, D)`` reference states ``x^A_t``.
+        controls: ``(H, F)`` reference controls ``u^A_t``.
+    """
+
+    states: jnp.ndarray
+    controls: jnp.ndarray
+
+
+class Prediction(NamedTuple):
+    """Predicted real-state distribution over the horizon.
+
+    Attributes:
+        means: ``(H + 1, D)`` means of ``x^R_t``.
+        covs: ``(H + 1, D, D)`` covariances.
+        costs: ``(H + 1,)`` expected costs ``E[c(x^R_t)]``.
+        control_means: ``(H, F)`` means of ``u^R_t``.
+        control_vars: ``(H, F)`` variances of ``u^R_t``.
+    """
+
+    means: jnp.ndarray
+    covs: jnp.ndarray
+    costs: jnp.ndarray
+    control_means: jnp.ndarray
+    control_vars: jnp.ndarray
+
+
+def zero_reference(horizon: int, state_dim: int, control_dim: int) -> Reference:
+    """The all-zero reference: propagation is then plain PILCO."""
+    return Reference(jnp.zeros((horizon + 1, state_dim)), jnp.zeros((horizon, control_dim)))
+
+
+def dynamics_features(states, controls, angles: Sequence[int]) -> jnp.ndarray:
+    """GP inputs for deterministic ``(states (N, D), controls (N, F))``.
+
+    The order ``[s without angles, u, sin(angles), cos(angles)]`` is the
+    one :func:`predict_trajectory` feeds the GP.
+    """
+    q = jnp.concatenate([jnp.asarray(states), jnp.asarray(controls)], axis=-1)
+    return features(q, angles)
+
+
+def _step(policy, angles, params, gp: GPPosterior, mean, cov, ref_x, ref_u):
+    D = mean.shape[0]
+    u: MomentMatch = policy.moments(params, mean + ref_x, cov)
+    cross_su = cov @ u.input_output
+    q_mean = jnp.concatenate([mean, u.mean - ref_u])
+    q_cov = jnp.block([[cov, cross_su], [cross_su.T, u.cov]])
+    gp_in = feature_moments(q_mean, symmetrise(q_cov), angles)
+    delta = gp_moments(gp, gp_in.mean, gp_in.cov)
+    cross_sd = (q_cov @ gp_in.input_output @ delta.input_output)[:D]
+    new_mean = mean + delta.mean
+    new_cov = symmetrise(cov + delta.cov + cross_sd + cross_sd.T)
+    return new_mean, new_cov, u
+
+
+def _trajectory(policy, angles, params, gp, cost, init: Gaussian, reference: Reference):
+    def body(carry, ref):
+        mean, cov = carry
+        ref_x, ref_u, ref_next = ref
+        new_mean, new_cov, u = jax.checkpoint(_step, static_argnums=(0, 1))(
+            policy, angles, params, gp, mean, cov, ref_x, ref_u
+        )
+        c = expected_cost(cost, new_mean + ref_next, new_cov, angles)
+        out = (new_mean + ref_next, new_cov, c, u.mean, jnp.diag(u.cov))
+        return (new_mean, new_cov), out
+
+    refs = (reference.states[:-1], reference.controls, reference.states[1:])
+    _, (means, covs, costs, u_means, u_vars) = jax.lax.scan(body, (init.mean, init.cov), refs)
+    x0 = init.mean + reference.states[0]
+    c0 = expected_cost(cost, x0, init.cov, angles)
+    return Prediction(
+        jnp.concatenate([x0[None], means]),
+        jnp.concatenate([init.cov[None], covs]),
+        jnp.concatenate([c0[None], costs]),
+        u_means,
+        u_vars,
+    )
+
+
+@partial(jax.jit, static_argnames=("policy", "angles"))
+def predict_trajectory(
+    policy: Any,
+    params: Any,
+    gp: GPPosterior,
+    cost: SaturatingCost,
+    init: Gaussian,
+    reference: Reference,
+    angles: tuple[int, ...] = (),
+) -> Prediction:
+    """Propagate ``init`` (the distribution of ``s_0``) over the reference's horizon.
+
+    Args:
+        policy: a static policy description (:class:`~simpilco.engine.policies.RBFPolicy`
+            or :class:`~simpilco.engine.policies.LinearPolicy`).
+        params: its parameters ``theta``.
+        gp: dynamics GP on ``dynamics_features`` inputs, ``D`` outputs (``Delta s``).
+        cost: the saturating cost of the real state.
+        init: Gaussian over ``s_0`` (for PILCO the initial state distribution;
+            for the difference method ``x^R_0 - x^A_0``).
+        reference: ``(x^A, u^A)``; its length sets the horizon ``H``.
+        angles: indices of angle coordinates of the state (static).
+
+    Returns:
+        :class:`Prediction` of the real state.
+    """
+    return _trajectory(policy, angles, params, gp, cost, init, reference)
+
+
+def _return(policy, angles, params, gp, cost, init, reference):
+    return _trajectory(policy, angles, params, gp, cost, init, reference).costs[1:].sum()
+
+
+@partial(jax.jit, static_argnames=("policy", "angles"))
+def expected_return(policy, params, gp, cost, init, reference, angles=()) -> jnp.ndarray:
+    """``J(theta) = sum_{t=1}^H E[c(x^R_t)]``; arguments as :func:`predict_trajectory`."""
+    return _return(policy, angles, params, gp, cost, init, reference)
+
+
+@partial(jax.jit, static_argnames=("policy", "angles"))
+def expected_return_and_grad(policy, params, gp, cost, init, reference, angles=()):
+    """``(J, dJ/dtheta)`` with the gradient a pytree like ``params``."""
+    return jax.value_and_grad(_return, argnums=2)(policy, angles, params, gp, cost, init, reference)
