@@ -1,0 +1,35 @@
+"""Physics of the thesis' systems: real versions (rollouts only) and simplified models.
+
+Named configurations (see :mod:`simpilco.systems.registry`)::
+
+    from simpilco.systems import get_system
+    system = get_system("pendulum-spring/k100")
+    rollout = system.real_rollout(lambda x: 0.0, seed=0)     # the real system
+    x1 = system.simplified_step(rollout.states[0], 1.0)       # the simplified model
+
+Importing this package also registers the Gymnasium environments
+``simpilco/Pendulum-v0``, ``simpilco/PendulumSpring-v0``, ``simpilco/CartPole-v0``
+and ``simpilco/CartPoleBand-v0`` (see :mod:`simpilco.systems.gym_envs`).
+"""
+
+from simpilco.systems.cartpole import CartPoleBandConfig
+from simpilco.systems.pendulum import PendulumSpringConfig
+from simpilco.systems.registry import get_system, system_names
+from simpilco.systems.rollout import Rollout
+from simpilco.systems.spec import CostSpec, SuccessSpec
+from simpilco.systems.system import System
+
+__all__ = [
+    "CartPoleBandConfig",
+    "CostSpec",
+    "PendulumSpringConfig",
+    "Rollout",
+    "SuccessSpec",
+    "System",
+    "get_system",
+    "system_names",
+]
+
+from simpilco.systems.gym_envs import register_envs as _register_envs  # noqa: E402
+
+_register_envs()

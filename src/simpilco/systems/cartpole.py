@@ -1,0 +1,167 @@
+"""PILCO's cart-pole with an optional elastic band on the cart (thesis §4.2).
+
+State ``x = [x_c, dx_c, dtheta, theta]`` (m, m/s, rad/s, rad), ``theta = 0``
+hanging down, target the pole upright (``theta = pi``) over ``x_c = 0``;
+control ``u`` = horizontal force on the cart (N). Cart mass M, pole a uniform
+rod of mass m and length l (centre of mass at l/2, inertia ``m l^2/12`` about
+it), viscous friction b on the cart, and a band from the middle of the track to
+the cart pulling with ``-k x_c``. With generalised force ``F = u - b dx_c - k x_c``
+the Lagrangian
+
+.. math::
+
+    L = \\tfrac12 (M+m)\\dot x^2 + \\tfrac12 m l \\dot x\\dot\\theta\\cos\\theta
+        + \\tfrac16 m l^2\\dot\\theta^2 + \\tfrac12 m g l\\cos\\theta - \\tfrac12 k x^2
+
+gives (eliminating ``theta''`` from the cart equation)
+
+.. math::
+
+    \\ddot x = \\frac{4F + 3 m g \\sin\\theta\\cos\\theta + 2 m l\\dot\\theta^2\\sin\\theta}
+                    {4(M+m) - 3 m\\cos^2\\theta}, \\qquad
+    \\ddot\\theta = -\\frac{3}{2l}\\big(\\ddot x\\cos\\theta + g\\sin\\theta\\big),
+
+which with ``k = 0`` are the equations of PILCO's cart-pole. The band acts
+exactly like an extra force ``-k x_c`` on the cart. A positive force makes
+the pole lag: ``theta'' < 0`` at rest, so the tip ``(x_c + l sin theta,
+-l cos theta)`` falls behind the cart. Total energy
+
+.. math::
+
+    E = \\tfrac12 (M+m)\\dot x^2 + \\tfrac12 m l \\dot x\\dot\\theta\\cos\\theta
+        + \\tfrac16 m l^2\\dot\\theta^2 - \\tfrac12 m g l\\cos\\theta + \\tfrac12 k x^2,
+
+with ``dE/dt = u dx_c - b dx_c^2``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from simpilco.systems import _validate as v
+from simpilco.systems.render import draw_cartpole
+from simpilco.systems.spec import CostSpec, Physics, SuccessSpec
+
+__all__ = ["CARTPOLE", "CartPoleBandConfig", "band_force", "derivative", "energy"]
+
+
+@dataclass(frozen=True)
+class CartPoleBandConfig:
+    """Every parameter of the (band) cart-pole. Defaults: PILCO's cart-pole, no band.
+
+    Attributes:
+        m_cart: cart mass M (kg), > 0.
+        m_pole: pole mass m (kg), > 0.
+        l: pole length (m), > 0; the pole is a uniform rod.
+        b: viscous friction of the cart (N s/m), >= 0.
+        g: gravitational acceleration (m/s^2), >= 0.
+        k: band stiffness (N/m), >= 0; 0 removes the band.
+        dt: control period (s), > 0.
+        duration: rollout length T (s), >= dt; ``horizon = round(T / dt)``.
+        u_max: force limit (N), > 0; controls are clipped to ``±u_max``.
+        init_mean: mean of the initial state ``[x_c, dx_c, dtheta, theta]``.
+        init_std: standard deviation of the initial state (a number or one
+            per coordinate), >= 0; the initial covariance is diagonal.
+        noise_std: standard deviation of the measurement noise added to every
+            observed state coordinate, >= 0.
+        substeps: RK4 sub-steps per control period, integer >= 1.
+    """
+
+    m_cart: float = 0.5
+    m_pole: float = 0.5
+    l: float = 0.5
+    b: float = 0.1
+    g: float = 9.82
+    k: float = 0.0
+    dt: float = 0.1
+    duration: float = 4.0
+    u_max: float = 10.0
+    init_mean: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
+    init_std: float | tuple[float, ...] = 0.1
+    noise_std: float = 0.01
+    substeps: int = 10
+
+    def __post_init__(self) -> None:
+        v.check_real(self, "m_cart", "cart mass m_cart", gt=0.0)
+        v.check_real(self, "m_pole", "pole mass m_pole", gt=0.0)
+        v.check_real(self, "l", "pole length l", gt=0.0)
+        v.check_real(self, "b", "friction b", ge=0.0)
+        v.check_real(self, "g", "gravity g", ge=0.0)
+        v.check_common(self, dim=4)
+
+
+def params(cfg: CartPoleBandConfig) -> dict[str, float]:
+    """Physical parameters read by :func:`derivative` and :func:`energy`."""
+    return {"M": cfg.m_cart, "m": cfg.m_pole, "l": cfg.l, "b": cfg.b, "g": cfg.g, "k": cfg.k}
+
+
+def band_force(x_cart, p) -> jax.Array:
+    """Horizontal force (N) of the band on the cart: ``-k x_c``."""
+    return -p["k"] * x_cart
+
+
+def derivative(x: jax.Array, u: jax.Array, p) -> jax.Array:
+    """``d/dt [x_c, dx_c, dtheta, theta]`` for state x (4,) and force u (1,)."""
+    xc, dxc, dth, th = x[0], x[1], x[2], x[3]
+    M, m, l, g = p["M"], p["m"], p["l"], p["g"]
+    s, c = jnp.sin(th), jnp.cos(th)
+    force = u[0] - p["b"] * dxc + band_force(xc, p)
+    ddx = (4.0 * force + 3.0 * m * g * s * c + 2.0 * m * l * dth**2 * s) / (
+        4.0 * (M + m) - 3.0 * m * c**2
+    )
+    ddth = -1.5 * (ddx * c + g * s) / l
+    return jnp.stack([dxc, ddx, ddth, dth])
+
+
+def energy(x, p) -> jax.Array:
+    """Total energy (J) of states (..., 4), band potential ``k x_c^2 / 2`` included."""
+    x = jnp.asarray(x)
+    xc, dxc, dth, th = x[..., 0], x[..., 1], x[..., 2], x[..., 3]
+    M, m, l = p["M"], p["m"], p["l"]
+    kinetic = (
+        0.5 * (M + m) * dxc**2 + 0.5 * m * l * dxc * dth * jnp.cos(th) + m * l**2 * dth**2 / 6.0
+    )
+    potential = -0.5 * m * p["g"] * l * jnp.cos(th) + 0.5 * p["k"] * xc**2
+    return kinetic + potential
+
+
+def swing(x: np.ndarray, cfg: CartPoleBandConfig, gain: float = 3.0) -> float:
+    """Energy-control swing-up: ``u = -clip(gain (E* - E) v, ±u_max)``.
+
+    ``E = m l^2 dtheta^2/6 - m g l cos(theta)/2`` is the pole's energy, ``E*``
+    that of the pole at rest upright, ``v = sign(w) max(|w|, 1)`` with
+    ``w = dtheta cos(theta)``: accelerating the cart against ``w`` raises ``E``
+    (a heuristic for demonstrations, not a learned policy).
+    """
+    top = 0.5 * cfg.m_pole * cfg.g * cfg.l
+    e = cfg.m_pole * cfg.l**2 * x[2] ** 2 / 6.0 - top * np.cos(x[3])
+    w = x[2] * np.cos(x[3])
+    v = np.copysign(max(abs(w), 1.0), w)
+    return float(-np.clip(gain * (top - e) * v, -cfg.u_max, cfg.u_max))
+
+
+def cost(cfg: CartPoleBandConfig) -> CostSpec:
+    """Tip ``(x_c + l sin theta, -l cos theta)`` against ``(0, l)``, width 0.25 m."""
+    tip = np.array([[1.0, 0, 0, 0, cfg.l, 0], [0, 0, 0, 0, 0, -cfg.l]])
+    return CostSpec(tip, np.array([0.0, cfg.l]), 0.25, (3,))
+
+
+CARTPOLE = Physics(
+    family="cartpole-band",
+    state_names=("x [m]", "dx [m/s]", "dtheta [rad/s]", "theta [rad]"),
+    control_names=("force [N]",),
+    angle_indices=(3,),
+    state_limits=(10.0, 30.0, 60.0, np.inf),
+    params=params,
+    derivative=derivative,
+    energy=energy,
+    cost=cost,
+    success=SuccessSpec(radius=0.1, window=1.0, cart_limit=0.2, cart_index=0),
+    draw=draw_cartpole,
+    swing=swing,
+)
+"""The cart-pole family: out of bounds past |x_c| 10 m, |dx_c| 30 m/s, |dtheta| 60 rad/s."""

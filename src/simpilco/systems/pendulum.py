@@ -1,0 +1,173 @@
+"""Rod pendulum with an optional spring above the pivot (thesis §4.1).
+
+State ``x = [dphi, phi]`` (rad/s, rad), ``phi = 0`` hanging down, target the
+inverted position ``phi = pi``; control ``u`` = torque at the pivot (N m).
+A uniform rod of mass m and length l has inertia ``J = m l^2/4 + I`` about the
+pivot, ``I = m l^2 / 12`` about its midpoint:
+
+.. math::
+
+    J \\ddot\\phi + \\tfrac12 m g l \\sin\\phi = u - b\\dot\\phi + \\tau_s(\\phi).
+
+The spring hangs vertically above the pivot with its free end (a plate) at
+height ``l cos(delta)``. While the tip ``(l sin phi, -l cos phi)`` is above the
+plate, the spring is compressed by ``c = max(0, l(-cos phi - cos delta))`` and
+pushes the tip straight down with force ``k c``; its torque and potential are
+
+.. math::
+
+    \\tau_s = -k\\, c\\, l \\sin\\phi, \\qquad V_s = \\tfrac12 k c^2,
+
+so ``tau_s = -dV_s/dphi``. Both vanish outside contact; at ``phi = pi`` the
+torque is zero (the inverted position stays an equilibrium) but it pushes
+away from upright everywhere else in contact. Total energy
+
+.. math::
+
+    E = \\tfrac12 J \\dot\\phi^2 - \\tfrac12 m g l \\cos\\phi + \\tfrac12 k c^2,
+
+and ``dE/dt = u dphi - b dphi^2``. With ``k = 0`` this is PILCO's pendulum.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from simpilco.systems import _validate as v
+from simpilco.systems.render import draw_pendulum
+from simpilco.systems.spec import CostSpec, Physics, SuccessSpec
+
+__all__ = [
+    "PENDULUM",
+    "PendulumSpringConfig",
+    "derivative",
+    "energy",
+    "spring_compression",
+    "spring_force",
+    "spring_torque",
+]
+
+
+@dataclass(frozen=True)
+class PendulumSpringConfig:
+    """Every parameter of the (spring) pendulum. Defaults: PILCO's pendulum, no spring.
+
+    Attributes:
+        m: rod mass (kg), > 0.
+        l: rod length (m), > 0.
+        b: viscous friction at the pivot (N m s), >= 0.
+        g: gravitational acceleration (m/s^2), >= 0.
+        k: spring stiffness (N/m), >= 0; 0 removes the spring.
+        delta: contact angle (rad) from upright, 0 < delta < pi: the spring's
+            free end is at height ``l cos(delta)``.
+        dt: control period (s), > 0.
+        duration: rollout length T (s), >= dt; ``horizon = round(T / dt)``.
+        u_max: torque limit (N m), > 0; controls are clipped to ``±u_max``.
+        init_mean: mean of the initial state ``[dphi, phi]``.
+        init_std: standard deviation of the initial state (a number or one
+            per coordinate), >= 0; the initial covariance is diagonal.
+        noise_std: standard deviation of the measurement noise added to every
+            observed state coordinate, >= 0.
+        substeps: RK4 sub-steps per control period, integer >= 1.
+    """
+
+    m: float = 1.0
+    l: float = 1.0
+    b: float = 0.01
+    g: float = 9.82
+    k: float = 0.0
+    delta: float = 0.3
+    dt: float = 0.1
+    duration: float = 4.0
+    u_max: float = 2.5
+    init_mean: tuple[float, ...] = (0.0, 0.0)
+    init_std: float | tuple[float, ...] = 0.1
+    noise_std: float = 0.01
+    substeps: int = 10
+
+    def __post_init__(self) -> None:
+        v.check_real(self, "m", "mass m", gt=0.0)
+        v.check_real(self, "l", "length l", gt=0.0)
+        v.check_real(self, "b", "friction b", ge=0.0)
+        v.check_real(self, "g", "gravity g", ge=0.0)
+        v.check_real(self, "delta", "spring contact angle delta", gt=0.0, lt=float(np.pi))
+        v.check_common(self, dim=2)
+
+
+def params(cfg: PendulumSpringConfig) -> dict[str, float]:
+    """Physical parameters read by :func:`derivative` and :func:`energy`."""
+    return {"m": cfg.m, "l": cfg.l, "b": cfg.b, "g": cfg.g, "k": cfg.k, "delta": cfg.delta}
+
+
+def spring_compression(phi, p) -> jax.Array:
+    """Compression ``c = max(0, l(-cos phi - cos delta))`` (m) of the spring."""
+    return jnp.maximum(0.0, p["l"] * (-jnp.cos(phi) - jnp.cos(p["delta"])))
+
+
+def spring_force(phi, p) -> jax.Array:
+    """Vertical force (N) of the spring on the tip: ``-k c`` (down), 0 out of contact."""
+    return -p["k"] * spring_compression(phi, p)
+
+
+def spring_torque(phi, p) -> jax.Array:
+    """Torque (N m) of the spring about the pivot: ``-k c l sin(phi)``."""
+    return spring_force(phi, p) * p["l"] * jnp.sin(phi)
+
+
+def derivative(x: jax.Array, u: jax.Array, p) -> jax.Array:
+    """``d/dt [dphi, phi]`` for state x (2,) and torque u (1,)."""
+    dphi, phi = x[0], x[1]
+    inertia = p["m"] * p["l"] ** 2 / 3.0
+    gravity = 0.5 * p["m"] * p["g"] * p["l"] * jnp.sin(phi)
+    ddphi = (u[0] - p["b"] * dphi - gravity + spring_torque(phi, p)) / inertia
+    return jnp.stack([ddphi, dphi])
+
+
+def energy(x, p) -> jax.Array:
+    """Total energy (J) of states (..., 2), spring potential ``k c^2 / 2`` included."""
+    x = jnp.asarray(x)
+    dphi, phi = x[..., 0], x[..., 1]
+    kinetic = 0.5 * (p["m"] * p["l"] ** 2 / 3.0) * dphi**2
+    potential = -0.5 * p["m"] * p["g"] * p["l"] * jnp.cos(phi)
+    return kinetic + potential + 0.5 * p["k"] * spring_compression(phi, p) ** 2
+
+
+def swing(x: np.ndarray, cfg: PendulumSpringConfig, gain: float = 3.0) -> float:
+    """Energy-control swing-up: ``u = clip(gain (E* - E) v, ±u_max)``.
+
+    ``E = J dphi^2/2 - m g l cos(phi)/2`` is the spring-free energy, ``E*`` that
+    of the rod at rest upright, ``v = sign(dphi) max(|dphi|, 1 rad/s)``: the
+    torque pumps energy in along the motion and fades as ``E`` nears ``E*``
+    (a heuristic for demonstrations, not a learned policy).
+    """
+    top = 0.5 * cfg.m * cfg.g * cfg.l
+    e = 0.5 * (cfg.m * cfg.l**2 / 3.0) * x[0] ** 2 - top * np.cos(x[1])
+    v = np.copysign(max(abs(x[0]), 1.0), x[0])
+    return float(np.clip(gain * (top - e) * v, -cfg.u_max, cfg.u_max))
+
+
+def cost(cfg: PendulumSpringConfig) -> CostSpec:
+    """Tip ``(l sin phi, -l cos phi)`` against the target ``(0, l)``, width 0.5 m."""
+    tip = np.array([[0.0, 0.0, cfg.l, 0.0], [0.0, 0.0, 0.0, -cfg.l]])
+    return CostSpec(tip, np.array([0.0, cfg.l]), 0.5, (1,))
+
+
+PENDULUM = Physics(
+    family="pendulum-spring",
+    state_names=("dphi [rad/s]", "phi [rad]"),
+    control_names=("torque [N m]",),
+    angle_indices=(1,),
+    state_limits=(50.0, np.inf),
+    params=params,
+    derivative=derivative,
+    energy=energy,
+    cost=cost,
+    success=SuccessSpec(radius=0.1, window=1.0),
+    draw=draw_pendulum,
+    swing=swing,
+)
+"""The pendulum family: |dphi| beyond 50 rad/s (8 turns a second) is out of bounds."""

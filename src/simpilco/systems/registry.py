@@ -1,0 +1,92 @@
+"""The named configurations of the thesis experiments and PILCO's baselines.
+
+============================  =====  ======  =======  =====
+name                          k      u_max   dt (s)   T (s)
+============================  =====  ======  =======  =====
+``pendulum``                  0      2.5     0.1      4
+``pendulum-spring/k100``      100    5       0.1      4
+``pendulum-spring/k200``      200    15      0.05     4
+``pendulum-spring/k500``      500    25      0.0125   2
+``cartpole``                  0      10      0.1      4
+``cartpole-band/k25``         25     10      0.1      4
+``cartpole-band/k50``         50     15      0.1      4
+``cartpole-band/k120``        120    15      0.05     4
+============================  =====  ======  =======  =====
+
+``pendulum-spring`` and ``cartpole-band`` alone mean the first (k100, k25).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from simpilco.errors import ConfigError, UnknownSystemError
+from simpilco.systems.cartpole import CartPoleBandConfig
+from simpilco.systems.pendulum import PendulumSpringConfig
+from simpilco.systems.system import Config, System
+
+__all__ = ["ALIASES", "DESCRIPTIONS", "NAMED", "get_system", "system_names"]
+
+_P, _C = PendulumSpringConfig, CartPoleBandConfig
+
+NAMED: dict[str, Config] = {
+    "pendulum": _P(k=0.0, u_max=2.5, dt=0.1, duration=4.0),
+    "pendulum-spring/k100": _P(k=100.0, u_max=5.0, dt=0.1, duration=4.0),
+    "pendulum-spring/k200": _P(k=200.0, u_max=15.0, dt=0.05, duration=4.0),
+    "pendulum-spring/k500": _P(k=500.0, u_max=25.0, dt=0.0125, duration=2.0),
+    "cartpole": _C(k=0.0, u_max=10.0, dt=0.1, duration=4.0),
+    "cartpole-band/k25": _C(k=25.0, u_max=10.0, dt=0.1, duration=4.0),
+    "cartpole-band/k50": _C(k=50.0, u_max=15.0, dt=0.1, duration=4.0),
+    "cartpole-band/k120": _C(k=120.0, u_max=15.0, dt=0.05, duration=4.0),
+}
+"""Every named configuration."""
+
+ALIASES: dict[str, str] = {
+    "pendulum-spring": "pendulum-spring/k100",
+    "cartpole-band": "cartpole-band/k25",
+}
+"""Short names and the configuration they stand for."""
+
+DESCRIPTIONS: dict[str, str] = {
+    "pendulum": "nothing (k = 0)",
+    "pendulum-spring/k100": "the spring",
+    "pendulum-spring/k200": "the spring",
+    "pendulum-spring/k500": "the spring",
+    "cartpole": "nothing (k = 0)",
+    "cartpole-band/k25": "the elastic band",
+    "cartpole-band/k50": "the elastic band",
+    "cartpole-band/k120": "the elastic band",
+}
+"""What the simplified model of each named system leaves out."""
+
+
+def system_names() -> list[str]:
+    """The names accepted by :func:`get_system` (aliases not included)."""
+    return list(NAMED)
+
+
+def get_system(name: str, **overrides) -> System:
+    """The named system, with config fields replaced by ``overrides``.
+
+    Example::
+
+        get_system("pendulum-spring/k100", k=150.0, substeps=20)
+
+    Raises:
+        UnknownSystemError: ``name`` is not a named configuration.
+        ConfigError: an override names no field or is out of its range.
+    """
+    canonical = ALIASES.get(name, name)
+    if canonical not in NAMED:
+        raise UnknownSystemError(name, [*NAMED, *ALIASES])
+    base = NAMED[canonical]
+    fields = [f.name for f in dataclasses.fields(base)]
+    unknown = sorted(set(overrides) - set(fields))
+    if unknown:
+        raise ConfigError(
+            f"unknown parameter(s) {', '.join(unknown)} for {canonical}; known: {', '.join(fields)}"
+        )
+    config = dataclasses.replace(base, **overrides)
+    if overrides:
+        canonical += "(" + ", ".join(f"{k}={v!r}" for k, v in sorted(overrides.items())) + ")"
+    return System(canonical, config)
