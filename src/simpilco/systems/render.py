@@ -36,7 +36,7 @@ def _zigzag(start, end, coils: int = 8, width: float = 0.05) -> tuple[np.ndarray
 
 
 def _target(ax, xy) -> None:
-    ax.plot(*xy, marker="x", color=_TARGET, markersize=10, mew=2, zorder=1)
+    ax.plot(*xy, marker="x", color=_TARGET, markersize=10, mew=2, zorder=6)
 
 
 def draw_pendulum(ax, x: np.ndarray, cfg: Any) -> None:
