@@ -1,0 +1,139 @@
+"""The simpilco command line: tables, simulate, and error reporting."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from simpilco import cli
+from simpilco.systems import get_system, system_names
+
+
+def test_systems_lists_every_named_system_with_its_parameters(capsys):
+    assert cli.main(["systems"]) == 0
+    out = capsys.readouterr().out
+    for name in system_names():
+        s = get_system(name)
+        line = next(ln for ln in out.splitlines() if ln.split()[:1] == [name])
+        for value in (s.config.k, s.u_max, s.dt, s.config.duration):
+            assert f"{value:g}" in line.split(), (name, line)
+    for shared in ("delta=0.3", "m_cart=0.5", "noise_std=0.01", "substeps="):
+        assert shared in out
+
+
+def test_simulate_writes_plot_and_data(tmp_path, capsys):
+    out = tmp_path / "sim"
+    rc = cli.main(
+        ["simulate", "--system", "pendulum-spring/k100", "--policy", "random", "--out", str(out)]
+    )
+    assert rc == 0
+    printed = capsys.readouterr().out
+    assert str(out / "simulate.png") in printed and str(out / "simulate.npz") in printed
+    assert (out / "simulate.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with np.load(out / "simulate.npz") as d:
+        s = get_system("pendulum-spring/k100")
+        assert d["real_states"].shape == d["simplified_states"].shape == (s.horizon + 1, 2)
+        assert d["controls"].shape == (s.horizon, 1)
+        assert np.all(np.abs(d["controls"]) <= s.u_max)
+        np.testing.assert_array_equal(d["simplified_states"][0], d["x0"])
+
+
+def _simulate(tmp_path, *args):
+    out = tmp_path / "-".join(a.replace("/", "_") for a in args)
+    assert cli.main(["simulate", *args, "--out", str(out)]) == 0
+    return dict(np.load(out / "simulate.npz"))
+
+
+def test_simulate_is_reproducible_and_shows_the_model_gap(tmp_path):
+    a = _simulate(tmp_path, "--system", "cartpole-band/k50", "--seed", "3")
+    b = _simulate(tmp_path, "--system", "cartpole-band/k50", "--seed", "3", "--set", "k=50")
+    np.testing.assert_array_equal(a["real_states"], b["real_states"])
+    c = _simulate(tmp_path, "--system", "cartpole-band/k50", "--seed", "4")
+    assert not np.allclose(a["real_states"], c["real_states"])
+    # The band makes the real cart differ from the simplified one by far more than noise.
+    assert np.max(np.abs(a["real_states"][:, 0] - a["simplified_states"][:, 0])) > 0.1
+
+
+def test_simulate_without_noise_and_stiffness_reproduces_the_model(tmp_path):
+    d = _simulate(
+        tmp_path,
+        "--system",
+        "pendulum",
+        "--policy",
+        "swing",
+        "--set",
+        "noise_std=0",
+        "--set",
+        "k=0",
+    )
+    np.testing.assert_allclose(d["real_states"], d["simplified_states"], atol=1e-12)
+    zero = _simulate(tmp_path, "--system", "cartpole", "--policy", "zero")
+    np.testing.assert_array_equal(zero["controls"], 0.0)
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (["--system", "pendulum-spring/k7"], ["unknown system", *system_names()]),
+        (["--set", "k=-1"], ["stiffness k must be >= 0", "-1"]),
+        (["--set", "dt=0"], ["control period dt must be > 0"]),
+        (["--set", "duration=0.05"], ["duration must be >= dt", "one control step"]),
+        (["--set", "substeps=0"], ["substeps", "integer >= 1"]),
+        (["--set", "spring=3"], ["unknown parameter", "spring"]),
+        (["--set", "k"], ["--set expects FIELD=VALUE"]),
+    ],
+)
+def test_bad_input_exits_2_with_the_message_and_no_traceback(tmp_path, capsys, args, words):
+    rc = cli.main(["simulate", *args, "--out", str(tmp_path / "x")])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err.startswith("error: ")
+    for word in words:
+        assert word in err
+    assert "Traceback" not in err
+    assert not (tmp_path / "x").exists()
+
+
+def test_usage_errors_and_help_return_codes(capsys):
+    assert cli.main(["no-such-command"]) == 2
+    assert cli.main(["simulate", "--policy", "clever"]) == 2
+    assert cli.main(["--help"]) == 0
+    assert "simulate" in capsys.readouterr().out
+
+
+def test_console_entry_exits_2_without_traceback(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-m", "simpilco.cli", "simulate", "--set", "k=-1", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2
+    assert "error: stiffness k must be >= 0, got -1.0" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_override_values_are_parsed():
+    assert cli.parse_overrides(["k=150", "dt=0.05", "init_mean=0,0.5", "b= 0"]) == {
+        "k": 150,
+        "dt": 0.05,
+        "init_mean": (0, 0.5),
+        "b": 0,
+    }
+
+
+def test_commands_live_in_one_table():
+    assert {"systems", "simulate"} <= set(cli.COMMANDS)
+    for command in cli.COMMANDS.values():
+        assert callable(command.configure) and callable(command.run) and command.help
+
+
+def test_heavy_modules_load_lazily():
+    code = (
+        "import sys, simpilco.cli, simpilco.systems; "
+        "print(sorted(m for m in ('matplotlib', 'rich') if m in sys.modules))"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]"
