@@ -38,7 +38,8 @@ def test_env_spaces_and_horizon_follow_the_named_system(env_id, name):
     np.testing.assert_array_equal(env.action_space.low, [-s.u_max])
     assert env.observation_space.shape == (s.state_dim,)
     env.reset(seed=0)
-    flags = [env.step(env.action_space.sample())[2:4] for _ in range(s.horizon)]
+    rng = np.random.default_rng(0)
+    flags = [env.step(rng.uniform(-s.u_max, s.u_max, 1))[2:4] for _ in range(s.horizon)]
     assert [trunc for _, trunc in flags] == [False] * (s.horizon - 1) + [True]
     assert not any(term for term, _ in flags)
 
@@ -81,7 +82,7 @@ def test_env_accepts_a_system_name_of_its_family_only():
 
 def test_leaving_the_bounds_terminates_the_episode():
     env = PendulumSpringEnv(config="pendulum")
-    env.reset(seed=0, options={"state": [49.9, 0.0]})
+    env.reset(seed=0, options={"state": [99.9, 0.0]})
     *_, terminated, truncated, _ = env.step(np.array([2.5]))
     assert terminated and not truncated
 

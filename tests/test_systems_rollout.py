@@ -191,5 +191,16 @@ def test_in_bounds():
     assert p.in_bounds([[10.0, 50.0]])  # many turns of the angle are fine
     assert not p.in_bounds([[1e3, 0.0]])
     assert not p.in_bounds([[np.nan, 0.0]])
-    assert not c.in_bounds([[11.0, 0.0, 0.0, 0.0]])  # off the track
+    assert not c.in_bounds([[51.0, 0.0, 0.0, 0.0]])  # far off any track
     assert not c.in_bounds([[0.0, 0.0, np.inf, 0.0]])
+
+
+@pytest.mark.parametrize("name", system_names())
+def test_random_exploration_stays_in_bounds(name):
+    # PILCO's first rollouts apply uniformly random controls; the limits must
+    # not flag them.
+    s = get_system(name)
+    for seed in range(20):
+        rng = np.random.default_rng(100 + seed)
+        r = s.real_rollout(lambda _x, rng=rng: rng.uniform(-s.u_max, s.u_max), seed=seed)
+        assert s.in_bounds(r.states)

@@ -155,7 +155,7 @@ CARTPOLE = Physics(
     state_names=("x [m]", "dx [m/s]", "dtheta [rad/s]", "theta [rad]"),
     control_names=("force [N]",),
     angle_indices=(3,),
-    state_limits=(10.0, 30.0, 60.0, np.inf),
+    state_limits=(50.0, 50.0, 100.0, np.inf),
     params=params,
     derivative=derivative,
     energy=energy,
@@ -164,4 +164,8 @@ CARTPOLE = Physics(
     draw=draw_cartpole,
     swing=swing,
 )
-"""The cart-pole family: out of bounds past |x_c| 10 m, |dx_c| 30 m/s, |dtheta| 60 rad/s."""
+"""The cart-pole family: out of bounds past |x_c| 50 m, |dx_c| 50 m/s, |dtheta| 100 rad/s.
+
+The model has no track ends, and uniformly random controls (PILCO's first
+rollouts) drive the band-free cart up to about 20 m and the pole up to about
+45 rad/s within 4 s, so the limits only catch a run that has truly run away."""

@@ -161,7 +161,7 @@ PENDULUM = Physics(
     state_names=("dphi [rad/s]", "phi [rad]"),
     control_names=("torque [N m]",),
     angle_indices=(1,),
-    state_limits=(50.0, np.inf),
+    state_limits=(100.0, np.inf),
     params=params,
     derivative=derivative,
     energy=energy,
@@ -170,4 +170,5 @@ PENDULUM = Physics(
     draw=draw_pendulum,
     swing=swing,
 )
-"""The pendulum family: |dphi| beyond 50 rad/s (8 turns a second) is out of bounds."""
+"""The pendulum family. |dphi| beyond 100 rad/s (16 turns a second) is out of bounds:
+uniformly random controls, as in PILCO's first rollouts, stay below 35 rad/s."""
