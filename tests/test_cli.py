@@ -137,3 +137,16 @@ def test_heavy_modules_load_lazily():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "[]"
+
+
+def test_ci_runs_exactly_the_readmes_test_command():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    readme = (root / "README.md").read_text()
+    blocks = [b.split("```", 1)[0].strip() for b in readme.split("```bash\n")[1:]]
+    install_and_run, test = blocks[0], blocks[1]
+    assert "simpilco simulate" in install_and_run
+    ci_lines = (root / ".ci" / "run").read_text().strip().splitlines()
+    assert ci_lines[-1] == test
+    assert "set -euo pipefail" in ci_lines and "rm -rf .venv" in ci_lines
