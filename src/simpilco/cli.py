@@ -5,8 +5,7 @@ adds its arguments to a parser and a function that runs it and returns the
 exit code. Adding a subcommand means writing those two functions and one
 table entry. Errors that simpilco raises on purpose (bad configuration, an
 unknown system) are printed as ``error: <message>`` with exit code 2 and no
-traceback. Heavy modules (JAX physics, matplotlib, rich) load inside the
-commands, so ``simpilco --help`` stays quick.
+traceback. matplotlib and rich load inside the commands that use them.
 """
 
 from __future__ import annotations
@@ -18,8 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from simpilco.errors import ConfigError, SimpilcoError
-
-POLICIES = ("swing", "random", "zero")  # = simpilco.systems.side_by_side.POLICIES
+from simpilco.systems.side_by_side import POLICIES
 
 __all__ = ["COMMANDS", "Command", "main"]
 
