@@ -64,17 +64,19 @@ def side_by_side(system: System, policy: str, seed: int) -> SideBySide:
     own, noise = np.random.SeedSequence(seed).generate_state(2)
     rng = np.random.default_rng(int(own))
     x0 = system.sample_initial_state(rng)
-    shape = (system.horizon, system.control_dim)
     if policy == "swing":
-        cfg, swing = system.config, system.physics.swing
-        control = lambda obs: swing(obs, cfg)  # noqa: E731
+
+        def control(obs):
+            return system.physics.swing(obs, system.config)
+
     else:
-        if policy == "zero":
-            planned = np.zeros(shape)
-        else:
-            planned = rng.uniform(-system.u_max, system.u_max, size=shape)
-        steps = iter(planned)
-        control = lambda _obs: next(steps)  # noqa: E731
+        shape = (system.horizon, system.control_dim)
+        zero = policy == "zero"
+        steps = iter(np.zeros(shape) if zero else rng.uniform(-system.u_max, system.u_max, shape))
+
+        def control(_obs):
+            return next(steps)
+
     real = system.real_rollout(control, seed=int(noise), x0=x0)
     model = np.asarray(system.simplified_trajectory(x0, real.controls))
     return SideBySide(system.name, real.times, real.controls, real.states, model, x0)
