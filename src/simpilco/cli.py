@@ -166,6 +166,165 @@ def _run_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+# ---- learn, resume, plot ----------------------------------------------------------
+
+
+def _configure_learn(p: argparse.ArgumentParser) -> None:
+    from simpilco.learners.config import LEARNERS, LearnerConfig
+
+    defaults = LearnerConfig()
+    _add_system_args(p)
+    p.add_argument(
+        "--learner",
+        default=defaults.learner,
+        help=f"one of {', '.join(LEARNERS)} (default %(default)s)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="random seed (default %(default)s)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="run directory, new or empty (default runs/<learner>-<system>-seed<seed>-<time>)",
+    )
+    p.add_argument(
+        "--max-rollouts",
+        type=int,
+        default=defaults.max_rollouts,
+        help="budget of real rollouts, initial ones included (default %(default)s)",
+    )
+    p.add_argument(
+        "--confirm",
+        dest="confirm_rollouts",
+        type=int,
+        default=defaults.confirm_rollouts,
+        help="further iterations after the first success (default %(default)s)",
+    )
+    for name in (
+        "initial_rollouts",
+        "n_centres",
+        "policy_iterations",
+        "gp_restarts",
+        "gp_iterations",
+        "cma_popsize",
+        "cma_generations",
+    ):
+        p.add_argument(
+            "--" + name.replace("_", "-"),
+            type=int,
+            default=getattr(defaults, name),
+            help="see LearnerConfig (default %(default)s)",
+        )
+    p.add_argument(
+        "--cma-sigma",
+        type=float,
+        default=defaults.cma_sigma,
+        help="initial CMA-ES step size (default %(default)s)",
+    )
+    p.add_argument("--no-plots", action="store_true", help="write no figures")
+    p.add_argument("--quiet", action="store_true", help="print no progress")
+
+
+def _print_result(result) -> None:
+    s = result.summary
+    outcome = (
+        f"success after {s['rollouts_to_success']} real rollout(s)"
+        if s["success"]
+        else f"no success within {s['rollouts']} real rollout(s)"
+    )
+    print(f"{s['learner']} on {s['system']} (seed {s['seed']}): {outcome}")
+    print(
+        f"  real interaction {s['interaction_seconds']:.1f} s; wall {s['wall_seconds']:.1f} s "
+        f"(GP {s['gp_seconds']:.1f} s, policy {s['policy_seconds']:.1f} s, "
+        f"other {s['other_seconds']:.1f} s)"
+    )
+    print(f"  run directory: {result.run_dir}")
+    print(f"  figures: {result.run_dir / 'figures'}")
+
+
+def _interrupted(path) -> int:
+    print(
+        f"interrupted: every real rollout recorded so far is in {path}; "
+        f"continue with `simpilco resume {path}`",
+        file=sys.stderr,
+    )
+    return 130
+
+
+def _run_learn(args: argparse.Namespace) -> int:
+    import time
+
+    from simpilco.learners import learn
+
+    out = args.out
+    if out is None:
+        stamp = time.strftime("%Y%m%d-%H%M%S")
+        out = (
+            Path("runs") / f"{args.learner}-{args.system.replace('/', '-')}-seed{args.seed}-{stamp}"
+        )
+    options = {
+        name: getattr(args, name)
+        for name in (
+            "max_rollouts",
+            "confirm_rollouts",
+            "initial_rollouts",
+            "n_centres",
+            "policy_iterations",
+            "gp_restarts",
+            "gp_iterations",
+            "cma_popsize",
+            "cma_generations",
+            "cma_sigma",
+        )
+    }
+    try:
+        result = learn(
+            args.system,
+            args.learner,
+            args.seed,
+            out,
+            quiet=args.quiet,
+            system_overrides=parse_overrides(args.overrides),
+            plots=not args.no_plots,
+            **options,
+        )
+    except KeyboardInterrupt:
+        return _interrupted(out)
+    _print_result(result)
+    return 0
+
+
+def _configure_resume(p: argparse.ArgumentParser) -> None:
+    p.add_argument("run", type=Path, help="the run directory to continue")
+    p.add_argument(
+        "--max-rollouts", type=int, default=None, help="raise the budget of real rollouts"
+    )
+    p.add_argument("--quiet", action="store_true", help="print no progress")
+
+
+def _run_resume(args: argparse.Namespace) -> int:
+    from simpilco.learners import resume
+
+    changes = {} if args.max_rollouts is None else {"max_rollouts": args.max_rollouts}
+    try:
+        result = resume(args.run, quiet=args.quiet, **changes)
+    except KeyboardInterrupt:
+        return _interrupted(args.run)
+    _print_result(result)
+    return 0
+
+
+def _configure_plot(p: argparse.ArgumentParser) -> None:
+    p.add_argument("run", type=Path, help="the run directory to draw")
+
+
+def _run_plot(args: argparse.Namespace) -> int:
+    from simpilco.learners import plot
+
+    for path in plot(args.run):
+        print(f"wrote {path}")
+    return 0
+
+
 COMMANDS: dict[str, Command] = {
     "systems": Command(
         "list every named system with its parameters", _configure_systems, _run_systems
@@ -175,6 +334,13 @@ COMMANDS: dict[str, Command] = {
         _configure_simulate,
         _run_simulate,
     ),
+    "learn": Command(
+        "learn a controller for the real system in few real rollouts", _configure_learn, _run_learn
+    ),
+    "resume": Command(
+        "continue a run from its last recorded rollout", _configure_resume, _run_resume
+    ),
+    "plot": Command("redraw every figure of a run directory", _configure_plot, _run_plot),
 }
 """Subcommand name -> :class:`Command`."""
 

@@ -46,6 +46,7 @@ from simpilco.engine.propagation import (
     dynamics_features,
     expected_return,
     expected_return_and_grad,
+    expected_return_grad_and_prediction,
     predict_trajectory,
     zero_reference,
 )
@@ -86,6 +87,7 @@ __all__ = [
     "dynamics_features",
     "expected_return",
     "expected_return_and_grad",
+    "expected_return_grad_and_prediction",
     "predict_trajectory",
     "zero_reference",
 ]

@@ -53,6 +53,7 @@ __all__ = [
     "predict_trajectory",
     "expected_return",
     "expected_return_and_grad",
+    "expected_return_grad_and_prediction",
 ]
 
 
@@ -182,3 +183,19 @@ def expected_return(policy, params, gp, cost, init, reference, angles=()) -> jnp
 def expected_return_and_grad(policy, params, gp, cost, init, reference, angles=()):
     """``(J, dJ/dtheta)`` with the gradient a pytree like ``params``."""
     return jax.value_and_grad(_return, argnums=2)(policy, angles, params, gp, cost, init, reference)
+
+
+@partial(jax.jit, static_argnames=("policy", "angles"))
+def expected_return_grad_and_prediction(policy, params, gp, cost, init, reference, angles=()):
+    """``((J, prediction), dJ/dtheta)`` from one compiled function.
+
+    The learners call this in their L-BFGS loop: the prediction that
+    comes with the optimum costs nothing extra and needs no second
+    compilation.
+    """
+
+    def value(p):
+        prediction = _trajectory(policy, angles, p, gp, cost, init, reference)
+        return prediction.costs[1:].sum(), prediction
+
+    return jax.value_and_grad(value, has_aux=True)(params)

@@ -1,0 +1,103 @@
+"""The Python API mirroring the CLI: ``learn``, ``resume``, ``plot``."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+from simpilco.learners.cache import enable_compilation_cache
+from simpilco.learners.config import LearnerConfig
+from simpilco.learners.loop import LearningResult, run_learning
+from simpilco.learners.progress import Reporter
+from simpilco.learners.rundir import RunDirectory
+from simpilco.systems import System, get_system
+
+__all__ = ["learn", "resume", "plot"]
+
+
+def _system_document(system: System) -> dict[str, Any]:
+    return {"name": system.name, "config": dataclasses.asdict(system.config)}
+
+
+def learn(
+    system: str = "pendulum-spring/k100",
+    learner: str = "difference",
+    seed: int = 0,
+    out: str | os.PathLike | None = None,
+    *,
+    quiet: bool = False,
+    system_overrides: dict[str, Any] | None = None,
+    **options: Any,
+) -> LearningResult:
+    """Learn a controller for a system's real version.
+
+    Args:
+        system: a named system (see ``simpilco systems``).
+        learner: ``"difference"`` (the thesis method) or ``"pilco"``.
+        seed: seed of every random choice.
+        out: run directory (must not exist or be empty); default
+            ``runs/<learner>-<system>-seed<seed>-<time>``.
+        quiet: print no progress.
+        system_overrides: system configuration fields to replace.
+        **options: any other :class:`~simpilco.learners.config.LearnerConfig` field
+            (``max_rollouts``, ``policy_iterations``, ...).
+
+    Returns:
+        :class:`~simpilco.learners.loop.LearningResult`; its ``summary`` is
+        ``summary.json``.
+
+    Example:
+        >>> result = learn("pendulum-spring/k100", "difference", seed=0, out="runs/demo")
+        >>> result.success, result.rollouts_to_success  # doctest: +SKIP
+    """
+    config = LearnerConfig(
+        learner=learner,
+        system=system,
+        system_overrides=dict(system_overrides or {}),
+        seed=seed,
+        **options,
+    )
+    plant = get_system(config.system, **config.system_overrides)
+    if out is None:
+        stamp = time.strftime("%Y%m%d-%H%M%S")
+        out = Path("runs") / f"{learner}-{system.replace('/', '-')}-seed{seed}-{stamp}"
+    run = RunDirectory.create(out, config, _system_document(plant))
+    enable_compilation_cache()
+    return run_learning(run, plant, Reporter(quiet=quiet))
+
+
+def resume(path: str | os.PathLike, *, quiet: bool = False, **changes: Any) -> LearningResult:
+    """Continue a run from its last completed rollout.
+
+    Args:
+        path: the run directory.
+        quiet: print no progress.
+        **changes: configuration fields to change on the way (only
+            ``max_rollouts``, ``confirm_rollouts`` and ``plots``; raising the
+            budget of a finished run continues it).
+    """
+    run = RunDirectory.open(path)
+    allowed = {"max_rollouts", "confirm_rollouts", "plots"}
+    bad = sorted(set(changes) - allowed)
+    if bad:
+        from simpilco.errors import ConfigError
+
+        raise ConfigError(
+            f"resume can only change {', '.join(sorted(allowed))}; got {', '.join(bad)}"
+        )
+    if changes:
+        run.config = dataclasses.replace(run.config, **changes)
+    plant = get_system(run.config.system, **run.config.system_overrides)
+    enable_compilation_cache()
+    return run_learning(run, plant, Reporter(quiet=quiet))
+
+
+def plot(path: str | os.PathLike) -> list[Path]:
+    """Redraw every figure of a run directory; returns the files written."""
+    from simpilco.learners.plots import plot_run
+
+    run = RunDirectory.open(path)
+    return plot_run(run, get_system(run.config.system, **run.config.system_overrides))

@@ -1,0 +1,33 @@
+"""JAX's persistent compilation cache for learning runs.
+
+Compiling the gradient of the expected return takes seconds; the cache
+keeps compiled programs on disk so that a second run (a resumed run, the
+next seed of a benchmark) of the same shapes loads them instead. Set
+``SIMPILCO_JAX_CACHE`` to choose the folder, or to ``off`` to disable it.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import jax
+
+__all__ = ["enable_compilation_cache"]
+
+_enabled = False
+
+
+def enable_compilation_cache() -> Path | None:
+    """Turn the cache on (once per process); returns its folder, or ``None`` if disabled."""
+    global _enabled
+    setting = os.environ.get("SIMPILCO_JAX_CACHE", "")
+    if setting.lower() == "off":
+        return None
+    folder = Path(setting) if setting else Path.home() / ".cache" / "simpilco" / "jax"
+    if not _enabled:
+        folder.mkdir(parents=True, exist_ok=True)
+        jax.config.update("jax_compilation_cache_dir", str(folder))
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+        _enabled = True
+    return folder

@@ -1,0 +1,103 @@
+"""The learner's configuration: a frozen dataclass saved beside the results."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+from simpilco.errors import ConfigError
+
+__all__ = ["LEARNERS", "LearnerConfig"]
+
+LEARNERS = ("pilco", "difference")
+"""Learners available: standard PILCO and the thesis' difference method."""
+
+
+@dataclass(frozen=True)
+class LearnerConfig:
+    """Everything that defines a learning run (with the seed, it fixes the result).
+
+    Attributes:
+        learner: ``"pilco"`` or ``"difference"``.
+        system: a named system (``simpilco systems`` lists them).
+        system_overrides: fields of the system's configuration to replace.
+        seed: seeds every random choice of the run.
+        max_rollouts: budget of real rollouts, initial ones included (>= 1).
+        initial_rollouts: ``pilco`` only: rollouts with random controls before
+            the first GP is trained (>= 1).
+        confirm_rollouts: further learning iterations run after the first
+            success, to check that it holds (>= 0).
+        n_centres: RBF basis functions of the policy; 0 picks the system's
+            default (20 for pendulums, 10 for cart-poles; PILCO's choices).
+        policy_iterations: L-BFGS iterations per policy optimisation (>= 1).
+        policy_restarts: restarts from a perturbed point when the line
+            search stalls (>= 0).
+        gp_restarts: random restarts of the GP hyperparameter training (>= 0).
+        gp_iterations: L-BFGS iterations per GP hyperparameter start (>= 1).
+        cma_sigma: initial CMA-ES step size (> 0), ``difference`` only.
+        cma_popsize: CMA-ES population (40); 0 uses pycma's default ``4 + 3 ln n``.
+        cma_generations: most CMA-ES generations (>= 1).
+        plots: write figures after each iteration.
+    """
+
+    learner: str = "difference"
+    system: str = "pendulum-spring/k100"
+    system_overrides: dict[str, Any] = field(default_factory=dict)
+    seed: int = 0
+    max_rollouts: int = 15
+    initial_rollouts: int = 1
+    confirm_rollouts: int = 0
+    n_centres: int = 0
+    policy_iterations: int = 100
+    policy_restarts: int = 1
+    gp_restarts: int = 1
+    gp_iterations: int = 200
+    cma_sigma: float = 1.0
+    cma_popsize: int = 40
+    cma_generations: int = 1000
+    plots: bool = True
+
+    def __post_init__(self) -> None:
+        if self.learner not in LEARNERS:
+            raise ConfigError(
+                f"unknown learner {self.learner!r}; known learners: {', '.join(LEARNERS)}"
+            )
+        _at_least(self, "max_rollouts", 1)
+        _at_least(self, "initial_rollouts", 1)
+        _at_least(self, "confirm_rollouts", 0)
+        _at_least(self, "n_centres", 0)
+        _at_least(self, "policy_iterations", 1)
+        _at_least(self, "policy_restarts", 0)
+        _at_least(self, "gp_restarts", 0)
+        _at_least(self, "gp_iterations", 1)
+        _at_least(self, "cma_popsize", 0)
+        _at_least(self, "cma_generations", 1)
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise ConfigError(f"seed must be an integer >= 0, got {self.seed!r}")
+        if not self.cma_sigma > 0:
+            raise ConfigError(f"cma_sigma must be > 0, got {self.cma_sigma!r}")
+        if self.learner == "pilco" and self.initial_rollouts >= self.max_rollouts:
+            raise ConfigError(
+                f"max_rollouts must be > initial_rollouts ({self.initial_rollouts}) for pilco, "
+                f"got {self.max_rollouts}"
+            )
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> LearnerConfig:
+        """Inverse of :meth:`to_dict`; unknown keys are an error."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ConfigError(f"unknown learner configuration field(s): {', '.join(unknown)}")
+        return cls(**data)
+
+
+def _at_least(config: LearnerConfig, name: str, low: int) -> None:
+    value = getattr(config, name)
+    if not isinstance(value, int) or isinstance(value, bool) or value < low:
+        raise ConfigError(f"{name} must be an integer >= {low}, got {value!r}")

@@ -1,0 +1,463 @@
+"""The learning loop shared by ``pilco`` and ``difference``.
+
+``pilco`` (Deisenroth & Rasmussen 2011): ``initial_rollouts`` rollouts with
+random controls, then repeat: fit the GP to all data, optimise the RBF
+policy by L-BFGS on ``J(theta)``, run it on the real system.
+
+``difference`` (thesis ch. 3, Algorithm "Policy Search with Approximate
+Model"): CMA-ES finds ``pi_initial`` on the simplified model alone
+(deterministic rollouts from the initial-state mean, a population per
+jitted, vmapped call); its simplified-model trajectory is the fixed
+reference ``(x^A, u^A)``; ``pi_initial`` runs on the real system; then the
+same loop as ``pilco`` with the GP on difference data
+(:class:`~simpilco.learners.frame.ModelFrame`).
+
+Every real rollout is written to the run directory before anything else
+happens with it. Each random choice is seeded from ``(seed, rollout
+index, purpose)``, so a resumed run continues exactly as an uninterrupted
+one would.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.flatten_util import ravel_pytree
+
+from simpilco.engine import (
+    RBFParams,
+    RBFPolicy,
+    SaturatingCost,
+    cost,
+    expected_return_grad_and_prediction,
+    fit_gp,
+    noise_variance,
+)
+from simpilco.learners.config import LearnerConfig
+from simpilco.learners.frame import ModelFrame
+from simpilco.learners.optimisers import cmaes, lbfgs
+from simpilco.learners.progress import Reporter
+from simpilco.learners.rundir import RolloutRecord, RunDirectory
+from simpilco.systems import System
+
+__all__ = ["LearningResult", "run_learning", "summarise", "default_centres", "gp_padding"]
+
+_PURPOSES = {"rollout": 1, "random-controls": 2, "policy-init": 3, "gp": 4, "lbfgs": 5, "cma": 6}
+
+
+def _seed(seed: int, index: int, purpose: str) -> int:
+    return int(np.random.SeedSequence([seed, index, _PURPOSES[purpose]]).generate_state(1)[0])
+
+
+def default_centres(system: System) -> int:
+    """PILCO's RBF sizes: 20 centres for a pendulum, 10 for a cart-pole."""
+    return 20 if system.state_dim == 2 else 10
+
+
+def gp_padding(n: int, horizon: int) -> int:
+    """Training-set size the GP is padded to, so jitted code is rarely recompiled.
+
+    Rounds ``n`` up to a multiple of ``horizon * ceil(r / 8)`` where ``r`` is
+    the number of rollouts' worth of data: a recompilation per rollout for
+    the first eight, then every second, and so on; padding never exceeds
+    about one eighth of the data.
+    """
+    rollouts = -(-n // horizon)
+    quantum = horizon * (-(-rollouts // 8))
+    return -(-n // quantum) * quantum
+
+
+@dataclass(frozen=True)
+class LearningResult:
+    """What a run produced.
+
+    Attributes:
+        run_dir: the run directory.
+        summary: the content of ``summary.json``.
+        policy: the policy's static description.
+        params: parameters of the last policy run on the real system
+            (``None`` if only random rollouts were made).
+    """
+
+    run_dir: Path
+    summary: dict[str, Any]
+    policy: RBFPolicy
+    params: RBFParams | None
+
+    @property
+    def success(self) -> bool:
+        """Whether a real rollout met the success test."""
+        return bool(self.summary["success"])
+
+    @property
+    def rollouts_to_success(self) -> int | None:
+        """Real rollouts until the first success, initial ones included."""
+        return self.summary["rollouts_to_success"]
+
+    def act(self, state) -> np.ndarray:
+        """Control of the last policy at a state (NumPy in, NumPy out)."""
+        if self.params is None:
+            raise ValueError("this run has no optimised policy yet")
+        return np.asarray(self.policy(self.params, jnp.asarray(state, dtype=float)))
+
+
+class _Learner:
+    def __init__(self, run: RunDirectory, system: System, reporter: Reporter):
+        self.run = run
+        self.config: LearnerConfig = run.config
+        self.system = system
+        self.reporter = reporter
+        self.angles = tuple(system.angle_indices)
+        n_centres = self.config.n_centres or default_centres(system)
+        self.policy = RBFPolicy(
+            state_dim=system.state_dim,
+            control_dim=system.control_dim,
+            u_max=float(system.u_max),
+            angle_indices=self.angles,
+            n_centres=n_centres,
+        )
+        spec = system.cost
+        self.cost = SaturatingCost(
+            jnp.asarray(spec.tip_matrix, dtype=float),
+            jnp.asarray(spec.target, dtype=float),
+            jnp.asarray(spec.width, dtype=float),
+        )
+        self._act = jax.jit(self.policy.__call__)
+        self._template = self.policy.init_params(0, system.init_mean, system.init_cov)
+        _, self._unravel = ravel_pytree(self._template)
+
+    # ---- the loop ---------------------------------------------------------------
+    def run_all(self) -> LearningResult:
+        records = self.run.load_rollouts()
+        metrics = self._sync_metrics(records)
+        frame, initial_params = self._frame_and_initial_policy()
+        n_initial = self.config.initial_rollouts if self.config.learner == "pilco" else 1
+        while len(records) < min(n_initial, self.config.max_rollouts) and not self._done(metrics):
+            started = time.perf_counter()
+            if self.config.learner == "pilco":
+                record = self._rollout(len(records), "random", None, "")
+            else:
+                record = self._rollout(len(records), "initial", initial_params, "reference.npz")
+            records.append(record)
+            line = self._metrics_line(record, None, started, {})
+            metrics.append(line)
+            self._after_rollout(records, metrics, None)
+        params = self._latest_params(records, initial_params)
+        while not self._done(metrics):
+            params, record, line = self._iteration(records, frame, params)
+            records.append(record)
+            metrics.append(line)
+            self._after_rollout(records, metrics, params)
+        summary = summarise(self.config, self.system, metrics)
+        self.run.write_summary(summary)
+        last = params if records and records[-1].kind != "random" else None
+        return LearningResult(self.run.path, summary, self.policy, last)
+
+    def _done(self, metrics: list[dict]) -> bool:
+        if len(metrics) >= self.config.max_rollouts:
+            return True
+        first = next((m["rollout"] for m in metrics if m["success"]), None)
+        return first is not None and len(metrics) >= first + 1 + self.config.confirm_rollouts
+
+    def _iteration(self, records, frame: ModelFrame, params):
+        index = len(records)
+        started = time.perf_counter()
+        usable = [(r.states, r.controls) for r in records if not r.failed]
+        if not usable:
+            raise RuntimeError("every recorded rollout failed; nothing to train the GP on")
+        inputs, targets = frame.training_data(usable, self.angles)
+        self.reporter.begin(f"rollout {index}: GP training on {len(inputs)} points")
+        gp = fit_gp(
+            inputs,
+            targets,
+            restarts=self.config.gp_restarts,
+            seed=_seed(self.config.seed, index, "gp"),
+            max_iter=self.config.gp_iterations,
+            pad_to=gp_padding(len(inputs), self.system.horizon),
+        )
+        gp_seconds = self.reporter.end()
+
+        self.reporter.begin(f"rollout {index}: policy optimisation")
+        flat0, _ = ravel_pytree(params)
+
+        best = {}
+
+        def value_and_grad(flat):
+            (J, prediction), g = expected_return_grad_and_prediction(
+                self.policy,
+                self._unravel(jnp.asarray(flat)),
+                gp.posterior,
+                self.cost,
+                frame.init,
+                frame.reference,
+                self.angles,
+            )
+            J = float(J)
+            if np.isfinite(J) and J < best.get("J", np.inf):
+                best.update(J=J, flat=np.asarray(flat), prediction=prediction)
+            return J, np.asarray(ravel_pytree(g)[0])
+
+        opt = lbfgs(
+            value_and_grad,
+            np.asarray(flat0),
+            max_iterations=self.config.policy_iterations,
+            restarts=self.config.policy_restarts,
+            seed=_seed(self.config.seed, index, "lbfgs"),
+            callback=lambda it, J: self.reporter.update(f"iteration {it}, J = {J:.3f}"),
+        )
+        # The lowest J evaluated (L-BFGS's own result, or a trial point of its
+        # line search that was lower still) is the policy that is run.
+        if "flat" not in best:
+            raise RuntimeError("policy optimisation found no finite expected return")
+        params = self._unravel(jnp.asarray(best["flat"]))
+        prediction = best["prediction"]
+        policy_seconds = self.reporter.end()
+        policy_file = f"policies/policy_{index:03d}.npz"
+        self.run.save_arrays(
+            policy_file,
+            {
+                **{k: np.asarray(v) for k, v in params._asdict().items()},
+                "predicted_means": np.asarray(prediction.means),
+                "predicted_covs": np.asarray(prediction.covs),
+                "predicted_costs": np.asarray(prediction.costs),
+                "predicted_J": np.asarray(best["J"]),
+            },
+        )
+        record = self._rollout(index, "policy", params, policy_file)
+        hyper = gp.hyperparameters
+        extra = {
+            "predicted_J": best["J"],
+            "lbfgs_iterations": opt.iterations,
+            "lbfgs_restarts": opt.restarts,
+            "lbfgs_message": opt.message,
+            "n_train": int(len(inputs)),
+            "gp": {
+                "lengthscales": np.exp(np.asarray(hyper.log_lengthscales)),
+                "signal_std": np.exp(np.asarray(hyper.log_signal_std)),
+                "noise_std": np.sqrt(np.asarray(noise_variance(hyper))),
+                "log_likelihood": gp.log_likelihood,
+            },
+            "seconds_gp": gp_seconds,
+            "seconds_policy": policy_seconds,
+        }
+        line = self._metrics_line(record, params, started, extra)
+        self.reporter.log(
+            f"rollout {index}: predicted J = {best['J']:.2f}, realised cost = "
+            f"{line['realised_cost']:.2f}, success = {line['success']} "
+            f"(GP {gp_seconds:.1f} s, policy {policy_seconds:.1f} s)"
+        )
+        return params, record, line
+
+    # ---- pieces -----------------------------------------------------------------------
+    def _frame_and_initial_policy(self) -> tuple[ModelFrame, RBFParams]:
+        system = self.system
+        if self.config.learner == "pilco":
+            frame = ModelFrame.real_state(
+                system.horizon, system.init_mean, system.init_cov, system.control_dim
+            )
+            seed = _seed(self.config.seed, 0, "policy-init")
+            return frame, self.policy.init_params(seed, system.init_mean, system.init_cov)
+        stored = self.run.load_arrays("reference.npz")
+        if stored is None:
+            stored = self._cma_initial_policy()
+            self.run.save_arrays("reference.npz", stored)
+        frame = ModelFrame.difference(
+            stored["states"], stored["controls"], system.init_mean, system.init_cov
+        )
+        return frame, self._unravel(jnp.asarray(stored["theta"]))
+
+    def _cma_initial_policy(self) -> dict[str, np.ndarray]:
+        """CMA-ES on deterministic simplified-model rollouts from the initial mean (sec. 3.3.1)."""
+        system, policy, angles = self.system, self.policy, self.angles
+        x0 = jnp.asarray(system.init_mean, dtype=float)
+        unravel = self._unravel
+
+        def trajectory(flat):
+            params = unravel(flat)
+
+            def body(x, _):
+                u = policy(params, x)
+                nxt = system.simplified_step(x, u)
+                return nxt, (nxt, u)
+
+            _, (xs, us) = jax.lax.scan(body, x0, None, length=system.horizon)
+            return jnp.concatenate([x0[None], xs]), us
+
+        def rollout_cost(flat):
+            states, _ = trajectory(flat)
+            return cost(self.cost, states[1:], angles).sum()
+
+        batch = jax.jit(jax.vmap(rollout_cost))
+        start = ravel_pytree(self._template_for_cma())[0]
+        self.reporter.begin("CMA-ES on the simplified model")
+        started = time.perf_counter()
+        result = cmaes(
+            lambda X: np.asarray(batch(jnp.asarray(X))),
+            np.asarray(start),
+            sigma=self.config.cma_sigma,
+            popsize=self.config.cma_popsize,
+            max_generations=self.config.cma_generations,
+            seed=_seed(self.config.seed, 0, "cma"),
+            callback=lambda g, f: self.reporter.update(f"generation {g}, best cost {f:.3f}"),
+        )
+        self.reporter.end()
+        seconds = time.perf_counter() - started
+        states, controls = jax.jit(trajectory)(jnp.asarray(result.x))
+        self.reporter.log(
+            f"CMA-ES: simplified-model cost {result.value:.2f} after {result.iterations} "
+            f"generations ({seconds:.1f} s; {result.message})"
+        )
+        return {
+            "states": np.asarray(states),
+            "controls": np.asarray(controls),
+            "theta": result.x,
+            "cma_cost": np.asarray(result.value),
+            "cma_generations": np.asarray(result.iterations),
+            "cma_evaluations": np.asarray(result.evaluations),
+            "cma_seconds": np.asarray(seconds),
+        }
+
+    def _template_for_cma(self) -> RBFParams:
+        seed = _seed(self.config.seed, 0, "policy-init")
+        return self.policy.init_params(seed, self.system.init_mean, self.system.init_cov)
+
+    def _rollout(self, index: int, kind: str, params, policy_file: str) -> RolloutRecord:
+        seed = _seed(self.config.seed, index, "rollout")
+        if params is None:
+            rng = np.random.default_rng(_seed(self.config.seed, index, "random-controls"))
+            u_max, F = self.system.u_max, self.system.control_dim
+
+            def act(_state):
+                return rng.uniform(-u_max, u_max, F)
+        else:
+
+            def act(state):
+                return np.asarray(self._act(params, jnp.asarray(state, dtype=float)))
+
+        self.reporter.begin(f"rollout {index}: running on the real system")
+        rollout = self.system.real_rollout(act, seed=seed)
+        self.reporter.end()
+        failed = not self.system.in_bounds(rollout.states)
+        record = RolloutRecord(
+            index,
+            np.asarray(rollout.states),
+            np.asarray(rollout.controls),
+            np.asarray(rollout.times),
+            kind,
+            policy_file,
+            failed,
+            seed,
+        )
+        path = self.run.save_rollout(record)
+        if failed:
+            warnings.warn(
+                f"rollout {index} left the physical bounds or is not finite; kept in {path} "
+                f"but excluded from GP training",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+        return record
+
+    def _metrics_line(self, record: RolloutRecord, params, started: float, extra: dict) -> dict:
+        per_step = self.system.cost_of(record.states)
+        line = {
+            "rollout": record.index,
+            "iteration": self._iteration_number(record.index),
+            "kind": record.kind,
+            "seed": record.seed,
+            "failed": record.failed,
+            "success": (not record.failed) and self.system.is_success(_as_rollout(record)),
+            "realised_cost": float(np.nansum(per_step[1:])),
+            "interaction_seconds": float(record.times[-1] - record.times[0]),
+        }
+        line.update(extra)
+        if record.kind == "initial":
+            ref = self.run.load_arrays("reference.npz")
+            line["cma_generations"] = int(ref["cma_generations"])
+            line["cma_cost"] = float(ref["cma_cost"])
+            line["seconds_policy"] = float(ref["cma_seconds"])
+        elapsed = time.perf_counter() - started
+        line.setdefault("seconds_gp", 0.0)
+        line.setdefault("seconds_policy", 0.0)
+        line["seconds_other"] = max(0.0, elapsed - line["seconds_gp"] - line["seconds_policy"])
+        if record.kind == "initial":
+            line["seconds_other"] = elapsed
+        return line
+
+    def _iteration_number(self, index: int) -> int:
+        n_initial = self.config.initial_rollouts if self.config.learner == "pilco" else 1
+        return max(0, index - n_initial + 1)
+
+    def _after_rollout(self, records, metrics, params) -> None:
+        self.run.append_metrics(metrics[-1])
+        self.run.write_summary(summarise(self.config, self.system, metrics))
+        if self.config.plots:
+            from simpilco.learners import plots
+
+            plots.iteration_figure(self.run, self.system, records[-1])
+            plots.learning_curve(self.run.path / "figures" / "learning_curve.png", metrics)
+
+    def _sync_metrics(self, records: list[RolloutRecord]) -> list[dict]:
+        """Metric lines for the recorded rollouts; rebuilds any the crash lost."""
+        metrics = self.run.load_metrics()[: len(records)]
+        for record in records[len(metrics) :]:
+            line = self._metrics_line(record, None, time.perf_counter(), {})
+            line["rebuilt_after_crash"] = True
+            metrics.append(line)
+        self.run.rewrite_metrics(metrics)
+        return metrics
+
+    def _latest_params(self, records, initial_params):
+        for record in reversed(records):
+            if record.kind == "policy":
+                stored = self.run.load_arrays(record.policy_file)
+                return RBFParams(*(jnp.asarray(stored[name]) for name in RBFParams._fields))
+        return initial_params
+
+
+def _as_rollout(record: RolloutRecord):
+    from simpilco.systems import Rollout
+
+    return Rollout(record.states, record.controls, record.times)
+
+
+def summarise(config: LearnerConfig, system: System, metrics: list[dict]) -> dict[str, Any]:
+    """``summary.json``: the run's outcome and where its time went."""
+    first = next((m for m in metrics if m["success"]), None)
+    gp = sum(m.get("seconds_gp", 0.0) for m in metrics)
+    policy = sum(m.get("seconds_policy", 0.0) for m in metrics)
+    other = sum(m.get("seconds_other", 0.0) for m in metrics)
+    n_initial = config.initial_rollouts if config.learner == "pilco" else 1
+    to_success = None if first is None else first["rollout"] + 1
+    return {
+        "learner": config.learner,
+        "system": config.system,
+        "seed": config.seed,
+        "success": first is not None,
+        "rollouts_to_success": to_success,
+        "learning_iterations": None if to_success is None else max(0, to_success - n_initial),
+        "rollouts": len(metrics),
+        "successes": sum(bool(m["success"]) for m in metrics),
+        "failed_rollouts": sum(bool(m["failed"]) for m in metrics),
+        "interaction_seconds": sum(m["interaction_seconds"] for m in metrics),
+        "wall_seconds": gp + policy + other,
+        "gp_seconds": gp,
+        "policy_seconds": policy,
+        "other_seconds": other,
+        "final_cost": metrics[-1]["realised_cost"] if metrics else None,
+        "max_rollouts": config.max_rollouts,
+        "horizon": system.horizon,
+        "dt": system.dt,
+    }
+
+
+def run_learning(run: RunDirectory, system: System, reporter: Reporter) -> LearningResult:
+    """Run (or continue) the learning loop of ``run``."""
+    return _Learner(run, system, reporter).run_all()

@@ -1,0 +1,150 @@
+"""Policy search: CMA-ES on the simplified model, L-BFGS on the GP's expected return."""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import cma
+import numpy as np
+import scipy.optimize
+
+__all__ = ["OptimisationResult", "lbfgs", "cmaes"]
+
+
+@dataclass(frozen=True)
+class OptimisationResult:
+    """Best point found and what it cost.
+
+    Attributes:
+        x: best parameters (flat).
+        value: objective at ``x``.
+        iterations: L-BFGS iterations or CMA-ES generations used.
+        evaluations: objective evaluations.
+        restarts: L-BFGS restarts after a stalled line search.
+        message: the optimiser's stopping reason.
+    """
+
+    x: np.ndarray
+    value: float
+    iterations: int
+    evaluations: int
+    restarts: int
+    message: str
+
+
+def lbfgs(
+    value_and_grad: Callable[[np.ndarray], tuple[float, np.ndarray]],
+    x0: np.ndarray,
+    *,
+    max_iterations: int,
+    restarts: int,
+    seed: int,
+    callback: Callable[[int, float], None] | None = None,
+) -> OptimisationResult:
+    """Minimise with L-BFGS(-B); restart from a perturbed best point when the line search stalls.
+
+    A stall (scipy's ``ABNORMAL_TERMINATION_IN_LNSRCH``, typical when the
+    gradient is only accurate to round-off) restarts from the best point
+    plus ``1e-2 * max(1, |x|)`` Gaussian noise, within the remaining
+    iteration budget. The best point over all attempts is returned.
+    Non-finite objective values are treated as ``+inf``.
+    """
+    rng = np.random.default_rng(seed)
+    best_x, best_f = np.array(x0, dtype=float), np.inf
+    state = {"evals": 0, "iter": 0}
+
+    def fun(x):
+        state["evals"] += 1
+        f, g = value_and_grad(x)
+        f = float(f)
+        g = np.asarray(g, dtype=float)
+        if not (np.isfinite(f) and np.all(np.isfinite(g))):
+            return np.inf, np.zeros_like(x)
+        return f, g
+
+    def step(intermediate_result):
+        state["iter"] += 1
+        if callback is not None:
+            callback(state["iter"], float(intermediate_result.fun))
+
+    x = best_x
+    used_restarts, message = 0, ""
+    for attempt in range(restarts + 1):
+        remaining = max_iterations - state["iter"]
+        if remaining <= 0:
+            break
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            res = scipy.optimize.minimize(
+                fun, x, jac=True, method="L-BFGS-B", callback=step, options={"maxiter": remaining}
+            )
+        message = str(res.message)
+        if np.isfinite(res.fun) and res.fun < best_f:
+            best_x, best_f = np.array(res.x), float(res.fun)
+        if "ABNORMAL" not in message or attempt == restarts:
+            break
+        used_restarts += 1
+        x = best_x + 1e-2 * np.maximum(1.0, np.abs(best_x)) * rng.standard_normal(best_x.shape)
+    if not np.isfinite(best_f):
+        best_f = float(fun(best_x)[0])
+    return OptimisationResult(best_x, best_f, state["iter"], state["evals"], used_restarts, message)
+
+
+def cmaes(
+    batch_objective: Callable[[np.ndarray], np.ndarray],
+    x0: np.ndarray,
+    *,
+    sigma: float,
+    popsize: int,
+    max_generations: int,
+    seed: int,
+    callback: Callable[[int, float], None] | None = None,
+) -> OptimisationResult:
+    """Minimise with Hansen's CMA-ES (pycma), one batched call per generation.
+
+    Args:
+        batch_objective: ``(lambda, n) -> (lambda,)``, the whole population at once.
+        x0: initial mean.
+        sigma: initial step size.
+        popsize: population size; 0 for pycma's default ``4 + floor(3 ln n)``.
+        max_generations: budget; pycma's own stopping criteria apply too.
+        seed: seeds pycma (whose own seed 0 would mean "random") and restarts.
+
+    When pycma stops on a flat fitness landscape (every candidate equally
+    bad, typical of a saturating cost far from the target), the search
+    restarts from a new random point within the remaining generations.
+    """
+    rng = np.random.default_rng(seed)
+    best_x, best_f = np.asarray(x0, dtype=float), np.inf
+    generation = evaluations = restarts = 0
+    start = best_x
+    stop = ""
+    while generation < max_generations:
+        options = {
+            "seed": int(rng.integers(1, 2**31 - 1)),
+            "maxiter": max_generations - generation,
+            "verbose": -9,
+        }
+        if popsize:
+            options["popsize"] = popsize
+        es = cma.CMAEvolutionStrategy(start, sigma, options)
+        while not es.stop():
+            candidates = es.ask()
+            values = np.asarray(batch_objective(np.stack(candidates)), dtype=float)
+            values = np.where(np.isfinite(values), values, 1e10)
+            es.tell(candidates, values.tolist())
+            generation += 1
+            if es.result.fbest < best_f:
+                best_x, best_f = np.asarray(es.result.xbest, dtype=float), float(es.result.fbest)
+            if callback is not None:
+                callback(generation, best_f)
+        evaluations += int(es.result.evaluations)
+        stop = ", ".join(f"{k}={v}" for k, v in es.stop().items())
+        if "tolflatfitness" not in es.stop():
+            break
+        # A flat landscape (every candidate equally bad): restart elsewhere.
+        restarts += 1
+        start = np.asarray(x0, dtype=float) + sigma * rng.standard_normal(best_x.shape)
+    return OptimisationResult(best_x, best_f, generation, evaluations, restarts, stop)

@@ -1,0 +1,130 @@
+"""Figures of a run: real against predicted trajectories, and the learning curve.
+
+Modelled on the thesis' Figures 4.2-4.8: each state coordinate over time
+(real rollout against the predicted mean and its 2-sigma band), the
+control signal, and the per-step cost.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from simpilco.learners.rundir import RolloutRecord, RunDirectory
+from simpilco.systems import System
+
+__all__ = ["iteration_figure", "learning_curve", "plot_run"]
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def iteration_figure(run: RunDirectory, system: System, record: RolloutRecord) -> Path:
+    """Write ``figures/rollout_NNN.png`` for one real rollout and return its path."""
+    plt = _pyplot()
+    prediction = run.load_arrays(record.policy_file) if record.kind == "policy" else None
+    reference = run.load_arrays("reference.npz")
+    t = record.times
+    D = system.state_dim
+    fig, axes = plt.subplots(D + 2, 1, figsize=(7, 1.9 * (D + 2)), sharex=True)
+    for i, ax in enumerate(axes[:D]):
+        ax.plot(t, record.states[:, i], color="C0", lw=1.5, label="real (observed)")
+        if prediction is not None:
+            mean = prediction["predicted_means"][:, i]
+            std = np.sqrt(np.maximum(prediction["predicted_covs"][:, i, i], 0.0))
+            ax.plot(t, mean, color="C1", lw=1.2, label="predicted mean")
+            ax.fill_between(
+                t,
+                mean - 2 * std,
+                mean + 2 * std,
+                color="C1",
+                alpha=0.25,
+                lw=0,
+                label="predicted ±2σ",
+            )
+        if reference is not None:
+            ax.plot(
+                t,
+                reference["states"][:, i],
+                color="0.4",
+                ls="--",
+                lw=1.0,
+                label="simplified-model reference",
+            )
+        ax.set_ylabel(system.state_names[i])
+    axes[0].legend(fontsize=7, loc="best")
+    ax = axes[D]
+    ax.step(t[:-1], record.controls[:, 0], where="post", color="C2", lw=1.2, label="applied")
+    if reference is not None:
+        ax.step(
+            t[:-1],
+            reference["controls"][:, 0],
+            where="post",
+            color="0.4",
+            ls="--",
+            lw=1.0,
+            label="reference",
+        )
+    ax.set_ylabel(system.control_names[0])
+    ax.legend(fontsize=7, loc="best")
+    ax = axes[D + 1]
+    ax.plot(t, system.cost_of(record.states), color="C0", label="real")
+    if prediction is not None:
+        ax.plot(t, prediction["predicted_costs"], color="C1", label="predicted E[c]")
+    ax.set_ylabel("cost")
+    ax.set_ylim(-0.05, 1.05)
+    ax.set_xlabel("time (s)")
+    ax.legend(fontsize=7, loc="best")
+    status = (
+        "failed" if record.failed else ("success" if system.is_success(_rollout(record)) else "")
+    )
+    fig.suptitle(f"{system.name}: rollout {record.index} ({record.kind}) {status}")
+    fig.tight_layout()
+    path = run.path / "figures" / f"rollout_{record.index:03d}.png"
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def _rollout(record: RolloutRecord):
+    from simpilco.systems import Rollout
+
+    return Rollout(record.states, record.controls, record.times)
+
+
+def learning_curve(path: Path, metrics: list[dict]) -> Path:
+    """Realised cost of every real rollout and the predicted J before it."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    idx = [m["rollout"] + 1 for m in metrics]
+    ax.plot(idx, [m["realised_cost"] for m in metrics], "o-", label="realised cost (real rollout)")
+    pred = [(m["rollout"] + 1, m["predicted_J"]) for m in metrics if "predicted_J" in m]
+    if pred:
+        ax.plot(*zip(*pred, strict=True), "s--", label="predicted J")
+    for m in metrics:
+        if m["success"]:
+            ax.axvline(m["rollout"] + 1, color="C2", alpha=0.3, lw=6)
+    ax.set_xlabel("real rollout")
+    ax.set_ylabel("sum of per-step cost")
+    ax.set_title("learning curve (green: success)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def plot_run(run: RunDirectory, system: System) -> list[Path]:
+    """(Re)draw every figure of a run directory."""
+    paths = [iteration_figure(run, system, r) for r in run.load_rollouts()]
+    metrics = run.load_metrics()
+    if metrics:
+        paths.append(learning_curve(run.path / "figures" / "learning_curve.png", metrics))
+    return paths

@@ -1,0 +1,50 @@
+"""Progress shown on long work: iteration, stage, current J, elapsed time."""
+
+from __future__ import annotations
+
+import time
+
+from rich.console import Console
+
+__all__ = ["Reporter"]
+
+
+class Reporter:
+    """Prints one line per event and a live status line for long stages.
+
+    Args:
+        quiet: print nothing (tests, benchmarks).
+    """
+
+    def __init__(self, quiet: bool = False):
+        self.quiet = quiet
+        self.console = Console(stderr=True, highlight=False)
+        self._status = None
+        self._stage = ""
+        self._started = time.perf_counter()
+
+    def log(self, message: str) -> None:
+        """A line that stays on screen."""
+        if not self.quiet:
+            self.console.log(message)
+
+    def begin(self, stage: str) -> None:
+        """Start a stage: a spinner with its name until :meth:`end`."""
+        self._stage = stage
+        self._started = time.perf_counter()
+        if not self.quiet:
+            self._status = self.console.status(stage)
+            self._status.start()
+
+    def update(self, detail: str) -> None:
+        """Refresh the status line with e.g. the current J."""
+        if self._status is not None:
+            elapsed = time.perf_counter() - self._started
+            self._status.update(f"{self._stage}: {detail} [{elapsed:.0f} s]")
+
+    def end(self) -> float:
+        """Stop the spinner; returns the stage's seconds."""
+        if self._status is not None:
+            self._status.stop()
+            self._status = None
+        return time.perf_counter() - self._started
