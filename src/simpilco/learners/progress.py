@@ -12,6 +12,9 @@ __all__ = ["Reporter"]
 class Reporter:
     """Prints one line per event and a live status line for long stages.
 
+    On a terminal a stage shows as a spinner with its latest detail; in a
+    pipe or log file each stage start is a line of its own.
+
     Args:
         quiet: print nothing (tests, benchmarks).
     """
@@ -32,9 +35,13 @@ class Reporter:
         """Start a stage: a spinner with its name until :meth:`end`."""
         self._stage = stage
         self._started = time.perf_counter()
-        if not self.quiet:
+        if self.quiet:
+            return
+        if self.console.is_terminal:
             self._status = self.console.status(stage)
             self._status.start()
+        else:  # a log file or a pipe: one line per stage instead of a spinner
+            self.console.log(stage + " ...")
 
     def update(self, detail: str) -> None:
         """Refresh the status line with e.g. the current J."""

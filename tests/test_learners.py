@@ -1,0 +1,260 @@
+"""Learners end to end on tiny budgets: records, determinism, crash safety, bad input.
+
+The budgets are far too small to learn anything; these tests check the
+machinery (what is written when, what a resumed run does), not the
+learning. Learning itself is checked by the slow end-to-end test at the
+bottom and by the benchmarks.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from simpilco.cli import main
+from simpilco.learners import LearnerConfig, RunDirectory, learn, resume
+from simpilco.learners.loop import gp_padding
+from simpilco.systems import System
+
+TINY = dict(
+    system_overrides={"duration": 1.0},
+    policy_iterations=3,
+    gp_iterations=10,
+    gp_restarts=0,
+    n_centres=4,
+    cma_generations=4,
+    cma_popsize=6,
+    plots=False,
+    quiet=True,
+)
+TINY_CLI = [
+    "--set", "duration=1.0", "--policy-iterations", "3", "--gp-iterations", "10",
+    "--gp-restarts", "0", "--n-centres", "4", "--cma-generations", "4",
+    "--cma-popsize", "6", "--no-plots",
+]  # fmt: skip
+
+REQUIRED_SUMMARY = {
+    "learner", "system", "seed", "success", "rollouts_to_success", "learning_iterations",
+    "interaction_seconds", "wall_seconds", "gp_seconds", "policy_seconds",
+}  # fmt: skip
+
+
+def _comparable(metrics: list[dict]) -> list[dict]:
+    """Metric lines without what legitimately differs between runs (timings)."""
+    return [
+        {k: v for k, v in m.items() if not k.startswith("seconds") and k != "rebuilt_after_crash"}
+        for m in metrics
+    ]
+
+
+def _policies(path: Path) -> dict[str, dict[str, np.ndarray]]:
+    out = {}
+    for file in sorted((path / "policies").glob("*.npz")):
+        with np.load(file) as z:
+            out[file.name] = {k: z[k] for k in z.files}
+    return out
+
+
+def test_gp_padding_rounds_up_to_whole_rollouts_then_coarser():
+    assert gp_padding(40, 40) == 40
+    assert gp_padding(41, 40) == 80
+    assert gp_padding(8 * 40, 40) == 320
+    assert gp_padding(9 * 40, 40) == 400  # quantum of two rollouts past eight
+    for n in range(1, 2000, 37):
+        padded = gp_padding(n, 40)
+        assert n <= padded <= n + max(40, n // 8 + 80)
+
+
+def test_difference_run_writes_every_record(tmp_path):
+    out = tmp_path / "run"
+    result = learn("pendulum-spring/k100", "difference", 0, out, max_rollouts=2, **{
+        **TINY, "plots": True})  # fmt: skip
+    assert (out / "config.json").is_file()
+    config = json.loads((out / "config.json").read_text())
+    assert config["learner"]["learner"] == "difference"
+    assert config["system"]["config"]["k"] == 100.0
+    with np.load(out / "reference.npz") as ref:
+        assert ref["states"].shape == (11, 2) and ref["controls"].shape == (10, 1)
+    assert len(list((out / "rollouts").glob("rollout_*.npz"))) == result.summary["rollouts"]
+    lines = [json.loads(s) for s in (out / "metrics.jsonl").read_text().splitlines()]
+    assert [m["rollout"] for m in lines] == list(range(result.summary["rollouts"]))
+    assert lines[0]["kind"] == "initial" and "cma_generations" in lines[0]
+    summary = json.loads((out / "summary.json").read_text())
+    assert REQUIRED_SUMMARY <= set(summary)
+    assert summary["interaction_seconds"] == pytest.approx(summary["rollouts"] * 1.0)
+    if summary["rollouts"] == 2:
+        assert lines[1]["kind"] == "policy"
+        assert {"predicted_J", "lbfgs_iterations", "gp", "n_train"} <= set(lines[1])
+        assert (out / "policies" / "policy_001.npz").is_file()
+    assert (out / "figures" / "learning_curve.png").is_file()
+    assert (out / "figures" / "rollout_000.png").is_file()
+
+
+def test_same_seed_same_results(tmp_path):
+    a = learn("pendulum", "pilco", 3, tmp_path / "a", max_rollouts=3, **TINY)
+    b = learn("pendulum", "pilco", 3, tmp_path / "b", max_rollouts=3, **TINY)
+    ma = RunDirectory.open(a.run_dir).load_metrics()
+    mb = RunDirectory.open(b.run_dir).load_metrics()
+    assert len(ma) == 3
+    assert _comparable(ma) == _comparable(mb)
+    pa, pb = _policies(a.run_dir), _policies(b.run_dir)
+    assert pa.keys() == pb.keys() and len(pa) == 2
+    for name in pa:
+        for key in pa[name]:
+            np.testing.assert_array_equal(pa[name][key], pb[name][key])
+    c = learn("pendulum", "pilco", 4, tmp_path / "c", max_rollouts=3, **TINY)
+    mc = RunDirectory.open(c.run_dir).load_metrics()
+    assert _comparable(mc) != _comparable(ma)  # the seed matters
+
+
+def _spawn_learn(out: Path, seed: int) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "simpilco.cli", "learn", "--system", "pendulum",
+           "--learner", "pilco", "--seed", str(seed), "--max-rollouts", "3",
+           "--out", str(out), *TINY_CLI]  # fmt: skip
+    env = {**os.environ, "PYTHONUNBUFFERED": "1", "COLUMNS": "200"}
+    return subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
+
+
+def _wait_for_stage(proc: subprocess.Popen, text: str, timeout: float = 240.0) -> None:
+    deadline = time.monotonic() + timeout
+    for line in proc.stderr:
+        if text in line:
+            return
+        if time.monotonic() > deadline:
+            break
+    proc.kill()
+    raise AssertionError(f"the run never reached {text!r}")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT], ids=["SIGKILL", "SIGINT"])
+def test_killed_during_policy_optimisation_loses_nothing_and_resumes(tmp_path, sig):
+    out = tmp_path / "run"
+    proc = _spawn_learn(out, seed=5)
+    _wait_for_stage(proc, "rollout 1: policy optimisation")
+    time.sleep(0.5)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    if sig == signal.SIGINT:
+        assert proc.returncode == 130
+        assert f"simpilco resume {out}" in err
+        assert "Traceback" not in err
+    else:
+        assert proc.returncode == -signal.SIGKILL
+    run = RunDirectory.open(out)
+    records = run.load_rollouts()
+    assert len(records) == 1, "only the rollout that had returned is on disk"
+    assert records[0].states.shape == (11, 2) and np.all(np.isfinite(records[0].states))
+    assert len(run.load_metrics()) == 1
+
+    resumed = resume(out, quiet=True)
+    assert resumed.summary["rollouts"] == 3
+    reference = learn("pendulum", "pilco", 5, tmp_path / "uninterrupted", max_rollouts=3, **TINY)
+    assert _comparable(RunDirectory.open(out).load_metrics()) == _comparable(
+        RunDirectory.open(reference.run_dir).load_metrics()
+    )
+
+
+def test_resume_rebuilds_a_metrics_line_lost_in_a_crash(tmp_path):
+    out = tmp_path / "run"
+    learn("pendulum", "pilco", 1, out, max_rollouts=2, **TINY)
+    path = out / "metrics.jsonl"
+    lines = path.read_text().splitlines()
+    path.write_text(lines[0] + "\n" + lines[1][: len(lines[1]) // 2])  # torn last line
+    result = resume(out, quiet=True, max_rollouts=3)
+    metrics = RunDirectory.open(out).load_metrics()
+    assert [m["rollout"] for m in metrics] == [0, 1, 2]
+    assert metrics[1]["rebuilt_after_crash"] is True
+    assert result.summary["rollouts"] == 3
+
+
+def test_failed_rollout_is_kept_excluded_and_does_not_crash(tmp_path, monkeypatch):
+    original = System.real_rollout
+    calls = {"n": 0}
+
+    def flaky(self, policy, seed, x0=None):
+        rollout = original(self, policy, seed, x0)
+        calls["n"] += 1
+        if calls["n"] == 2:  # the first optimised policy "breaks the robot"
+            from simpilco.systems import Rollout
+
+            states = np.array(rollout.states)
+            states[5:] = np.nan
+            return Rollout(states, rollout.controls, rollout.times)
+        return rollout
+
+    monkeypatch.setattr(System, "real_rollout", flaky)
+    out = tmp_path / "run"
+    with pytest.warns(RuntimeWarning, match="excluded from GP training"):
+        result = learn("pendulum", "pilco", 2, out, max_rollouts=3, **TINY)
+    metrics = RunDirectory.open(out).load_metrics()
+    assert metrics[1]["failed"] is True and metrics[1]["success"] is False
+    with np.load(out / "rollouts" / "rollout_001.npz") as z:
+        assert np.isnan(z["states"]).any() and bool(z["failed"])
+    assert metrics[2]["n_train"] == metrics[1]["n_train"] == 10  # the NaN rollout not added
+    assert result.summary["failed_rollouts"] == 1
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["learn", "--learner", "sarsa"], "unknown learner 'sarsa'; known learners: pilco"),
+        (["learn", "--system", "acrobot"], "unknown system 'acrobot'"),
+        (["learn", "--max-rollouts", "0"], "max_rollouts must be an integer >= 1"),
+        (["learn", "--learner", "pilco", "--max-rollouts", "1"], "max_rollouts must be >"),
+        (["learn", "--policy-iterations", "-2"], "policy_iterations must be an integer >= 1"),
+    ],
+)
+def test_bad_learn_input_is_a_clear_error(tmp_path, capsys, argv, message):
+    out = tmp_path / "never"
+    assert main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_learn_never_overwrites_an_existing_directory(tmp_path, capsys):
+    out = tmp_path / "precious"
+    out.mkdir()
+    (out / "data.txt").write_text("keep me")
+    assert main(["learn", "--out", str(out)]) == 2
+    assert "already exists" in capsys.readouterr().err
+    assert (out / "data.txt").read_text() == "keep me"
+    assert sorted(p.name for p in out.iterdir()) == ["data.txt"]
+
+
+@pytest.mark.parametrize("content", ["{not json", '{"format": "something-else"}', None])
+def test_resume_refuses_corrupt_or_foreign_directories(tmp_path, capsys, content):
+    out = tmp_path / "run"
+    out.mkdir()
+    if content is not None:
+        (out / "config.json").write_text(content)
+    else:
+        (out / "notes.txt").write_text("not a run")
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert main(["resume", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "Traceback" not in err
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before
+
+
+def test_config_round_trips_and_rejects_unknown_fields():
+    config = LearnerConfig(learner="pilco", max_rollouts=4, system_overrides={"k": 1.0})
+    assert LearnerConfig.from_dict(config.to_dict()) == config
+    with pytest.raises(ValueError, match="unknown learner configuration field"):
+        LearnerConfig.from_dict({**config.to_dict(), "colour": "red"})
+
+
+@pytest.mark.slow
+def test_difference_learner_solves_the_spring_pendulum(tmp_path):
+    result = learn("pendulum-spring/k100", "difference", 0, tmp_path / "run", quiet=True,
+                   plots=False, max_rollouts=15)  # fmt: skip
+    assert result.success
+    assert result.rollouts_to_success <= 15
