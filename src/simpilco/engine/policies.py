@@ -153,14 +153,26 @@ class RBFPolicy(_Policy):
         """Control ``(F,)`` at a deterministic state ``(D,)``."""
         return squash(self.pre_squash(params, state), self.u_max)
 
+    def prepare(self, params: RBFParams) -> RBFParams:
+        """Parameters with the targets replaced by the weights ``beta`` (``(N, F)``).
+
+        The weights do not depend on the state: propagation computes them
+        once per horizon and calls :meth:`moments_prepared` at every step.
+        """
+        return params._replace(targets=_rbf_beta(params).T)
+
     def moments(self, params: RBFParams, mean: jnp.ndarray, cov: jnp.ndarray) -> MomentMatch:
         """Moments of the control for ``x ~ N(mean, cov)``; ``V`` w.r.t. ``x``."""
+        return self.moments_prepared(self.prepare(params), mean, cov)
+
+    def moments_prepared(self, prepared: RBFParams, mean, cov) -> MomentMatch:
+        """:meth:`moments` for parameters from :meth:`prepare`."""
         feats = feature_moments(mean, cov, self.angle_indices)
         log_sf = jnp.full(self.control_dim, jnp.log(RBF_SIGNAL_STD))
         pre = gp_mean_moments(
-            params.centres,
-            _rbf_beta(params),
-            params.log_lengthscales,
+            prepared.centres,
+            prepared.targets.T,
+            prepared.log_lengthscales,
             log_sf,
             feats.mean,
             feats.cov,
@@ -185,6 +197,14 @@ class LinearPolicy(_Policy):
     def __call__(self, params: LinearParams, state: jnp.ndarray) -> jnp.ndarray:
         """Control ``(F,)`` at a deterministic state ``(D,)``."""
         return squash(self.pre_squash(params, state), self.u_max)
+
+    def prepare(self, params: LinearParams) -> LinearParams:
+        """Nothing to precompute for a linear policy."""
+        return params
+
+    def moments_prepared(self, prepared: LinearParams, mean, cov) -> MomentMatch:
+        """Same as :meth:`moments`."""
+        return self.moments(prepared, mean, cov)
 
     def moments(self, params: LinearParams, mean: jnp.ndarray, cov: jnp.ndarray) -> MomentMatch:
         """Moments of the control for ``x ~ N(mean, cov)``; ``V`` w.r.t. ``x``."""

@@ -26,8 +26,9 @@ One step from ``s_t ~ N(m, S)``:
 With a zero reference this is PILCO's ``propagate.m``. The expected return
 is ``J = sum_{t=1}^{H} E[c(x^R_t)]`` (eq. 3.1/3.7, the constant ``t = 0``
 term dropped) and ``dJ/dtheta`` comes from reverse-mode autodiff through
-the whole ``lax.scan`` (eq. 3.15-3.20); each step is checkpointed so the
-``n x n`` kernel products are recomputed, not stored, in the backward pass.
+the whole ``lax.scan`` (eq. 3.15-3.20). When the ``n x n`` kernel products
+of every step would not fit in 256 MiB, each step is checkpointed: they
+are recomputed, not stored, in the backward pass.
 """
 
 from __future__ import annotations
@@ -102,9 +103,9 @@ def dynamics_features(states, controls, angles: Sequence[int]) -> jnp.ndarray:
     return features(q, angles)
 
 
-def _step(policy, angles, params, gp: GPPosterior, mean, cov, ref_x, ref_u):
+def _step(policy, angles, prepared, gp: GPPosterior, mean, cov, ref_x, ref_u):
     D = mean.shape[0]
-    u: MomentMatch = policy.moments(params, mean + ref_x, cov)
+    u: MomentMatch = policy.moments_prepared(prepared, mean + ref_x, cov)
     cross_su = cov @ u.input_output
     q_mean = jnp.concatenate([mean, u.mean - ref_u])
     q_cov = jnp.block([[cov, cross_su], [cross_su.T, u.cov]])
@@ -116,13 +117,27 @@ def _step(policy, angles, params, gp: GPPosterior, mean, cov, ref_x, ref_u):
     return new_mean, new_cov, u
 
 
+_RESIDUAL_BUDGET_BYTES = 256 * 2**20
+
+
+def _needs_checkpoint(gp: GPPosterior, reference: Reference) -> bool:
+    """Recompute each step in the backward pass when storing its ``n x n``
+    kernel products for the whole horizon would exceed 256 MiB."""
+    pairs, n, _ = gp.pair_weights.shape
+    horizon = reference.controls.shape[0]
+    return pairs * n * n * horizon * 8 > _RESIDUAL_BUDGET_BYTES
+
+
 def _trajectory(policy, angles, params, gp, cost, init: Gaussian, reference: Reference):
+    prepared = policy.prepare(params)
+    step = _step
+    if _needs_checkpoint(gp, reference):
+        step = jax.checkpoint(_step, static_argnums=(0, 1))
+
     def body(carry, ref):
         mean, cov = carry
         ref_x, ref_u, ref_next = ref
-        new_mean, new_cov, u = jax.checkpoint(_step, static_argnums=(0, 1))(
-            policy, angles, params, gp, mean, cov, ref_x, ref_u
-        )
+        new_mean, new_cov, u = step(policy, angles, prepared, gp, mean, cov, ref_x, ref_u)
         c = expected_cost(cost, new_mean + ref_next, new_cov, angles)
         out = (new_mean + ref_next, new_cov, c, u.mean, jnp.diag(u.cov))
         return (new_mean, new_cov), out

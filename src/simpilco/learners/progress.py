@@ -21,7 +21,7 @@ class Reporter:
 
     def __init__(self, quiet: bool = False):
         self.quiet = quiet
-        self.console = Console(stderr=True, highlight=False)
+        self.console = Console(stderr=True, highlight=False, log_path=False)
         self._status = None
         self._stage = ""
         self._started = time.perf_counter()
