@@ -414,7 +414,7 @@ def test_policy_moments_full_chain_close_to_monte_carlo(kind, seed, D, angles, F
     neglected are the higher cumulants of the features, which vanish
     faster than the spread: relative to the output's standard deviation
     the error of such moment matching is O(s) to O(s^2) for an input
-    spread s (one verifies e.g. 17% -> 4% for the variance of case
+    spread s (one verifies e.g. 10% -> 2% for the variance of case
     rbf-50 when s goes 0.2 -> 0.05; it is not small for wide inputs or
     near the squash's saturation). A wrong formula, by contrast, gives an
     O(1) relative error that does not vanish with s. So, with the same
