@@ -146,7 +146,7 @@ def test_ci_runs_exactly_the_readmes_test_command():
     readme = (root / "README.md").read_text()
     blocks = [b.split("```", 1)[0].strip() for b in readme.split("```bash\n")[1:]]
     install_and_run, test = blocks[0], blocks[1]
-    assert "simpilco simulate" in install_and_run
+    assert install_and_run.endswith("simpilco learn")  # the main job on its defaults
     ci_lines = (root / ".ci" / "run").read_text().strip().splitlines()
     assert ci_lines[-1] == test
     assert "set -euo pipefail" in ci_lines and "rm -rf .venv" in ci_lines

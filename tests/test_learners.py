@@ -115,8 +115,22 @@ def test_same_seed_same_results(tmp_path):
     assert _comparable(mc) != _comparable(ma)  # the seed matters
 
 
+# The CLI in a child process whose policy optimisation sleeps 0.5 s per evaluation
+# (numbers unchanged), so that a signal sent just after it starts lands inside it.
+_SLOW_OPTIMISATION = """
+import sys, time
+import simpilco.learners.loop as loop
+original = loop.lbfgs
+def slow(value_and_grad, x0, **kw):
+    return original(lambda x: (time.sleep(0.5), value_and_grad(x))[1], x0, **kw)
+loop.lbfgs = slow
+from simpilco.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
 def _spawn_learn(out: Path, seed: int) -> subprocess.Popen:
-    cmd = [sys.executable, "-m", "simpilco.cli", "learn", "--system", "pendulum",
+    cmd = [sys.executable, "-c", _SLOW_OPTIMISATION, "learn", "--system", "pendulum",
            "--learner", "pilco", "--seed", str(seed), "--max-rollouts", "3",
            "--out", str(out), *TINY_CLI]  # fmt: skip
     env = {**os.environ, "PYTHONUNBUFFERED": "1", "COLUMNS": "200"}
@@ -139,7 +153,7 @@ def test_killed_during_policy_optimisation_loses_nothing_and_resumes(tmp_path, s
     out = tmp_path / "run"
     proc = _spawn_learn(out, seed=5)
     _wait_for_stage(proc, "rollout 1: policy optimisation")
-    time.sleep(0.5)
+    time.sleep(0.3)
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     if sig == signal.SIGINT:
