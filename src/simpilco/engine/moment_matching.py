@@ -50,28 +50,42 @@ def _mean_and_io(inputs, beta, log_l, log_sf, mean, cov):
     inv_l = jnp.exp(-log_l)
     nu = inputs - mean
     scaled = nu * inv_l
-    B = inv_l[:, None] * cov * inv_l[None, :] + jnp.eye(mean.shape[0])
-    t = jnp.linalg.solve(B, scaled.T).T  # rows: B^{-1} Lambda^{-1/2} nu_i
+    D = mean.shape[0]
+    B = inv_l[:, None] * cov * inv_l[None, :] + jnp.eye(D)
+    # B is SPD and small (D x D): invert it once; a solve with n right-hand
+    # sides is far slower on XLA's CPU backend.
+    chol = jnp.linalg.cholesky(B)
+    B_inv = jax.scipy.linalg.cho_solve((chol, True), jnp.eye(D))
+    t = scaled @ B_inv  # rows: B^{-1} Lambda^{-1/2} nu_i
     q = jnp.exp(-0.5 * (scaled * t).sum(1))
-    c = jnp.exp(2.0 * log_sf) / jnp.sqrt(jnp.linalg.det(B))
+    c = jnp.exp(2.0 * log_sf) / jnp.prod(jnp.diag(chol))
     lb = q * beta * c
     return lb.sum(), (t * inv_l).T @ lb
 
 
 def _pair_second_moment(nu, log_l_a, log_sf_a, log_l_b, log_sf_b, cov, weights):
-    """``sum_ij W_ij Q_ij`` for one output pair (eq. 17-23)."""
+    """``sum_ij W_ij Q_ij`` for one output pair (eq. 17-23).
+
+    With ``P = Lambda_a^{-1} + Lambda_b^{-1}`` (diagonal) the matrix
+    ``R = S P + I`` is similar to the SPD ``R~ = P^{1/2} S P^{1/2} + I``, so
+    ``|R| = |R~|`` and ``M = R^{-1} S / 2 = P^{-1/2} (I - R~^{-1}) P^{-1/2} / 2``:
+    one small Cholesky factorisation, and ``M`` exactly symmetric.
+    """
     D = cov.shape[0]
     inv_a = jnp.exp(-2.0 * log_l_a)
     inv_b = jnp.exp(-2.0 * log_l_b)
-    R = cov * (inv_a + inv_b)[None, :] + jnp.eye(D)
-    M = 0.5 * symmetrise(jnp.linalg.solve(R, cov))
+    p_sqrt = jnp.sqrt(inv_a + inv_b)
+    R_sym = p_sqrt[:, None] * cov * p_sqrt[None, :] + jnp.eye(D)
+    chol = jnp.linalg.cholesky(R_sym)
+    R_inv = jax.scipy.linalg.cho_solve((chol, True), jnp.eye(D))
+    M = 0.5 * (jnp.eye(D) - R_inv) / (p_sqrt[:, None] * p_sqrt[None, :])
     a = nu * inv_a
     b = nu * inv_b
     aM = a @ M
     row = 2.0 * log_sf_a - 0.5 * (nu * a).sum(1) + (aM * a).sum(1)
     col = 2.0 * log_sf_b - 0.5 * (nu * b).sum(1) + ((b @ M) * b).sum(1)
     exponent = row[:, None] + col[None, :] + 2.0 * aM @ b.T
-    return (weights * jnp.exp(exponent)).sum() / jnp.sqrt(jnp.linalg.det(R))
+    return (weights * jnp.exp(exponent)).sum() / jnp.prod(jnp.diag(chol))
 
 
 def _moments(inputs, beta, log_l, log_sf, mean, cov, pair_weights, model_variance):
