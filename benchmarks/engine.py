@@ -1,7 +1,8 @@
 """Benchmark of the probabilistic engine: J(theta) and dJ/dtheta.
 
-Prints one JSON object: per case the compile time (first call) of
-``expected_return`` and ``expected_return_and_grad``, the steady-state
+Prints one JSON object: per case the compile time of ``expected_return``
+and ``expected_return_and_grad`` (their first call, less one steady-state
+run; the first call itself is reported too), the steady-state
 median milliseconds of one evaluation of each, the problem sizes, the
 counted work (exponentials and approximate flops per evaluation) and how
 far the measured time is from what this machine does for that work
@@ -241,10 +242,13 @@ def run_case(name: str, repeats: int, profile: bool, machine_cache: dict) -> dic
     def value_and_grad():
         return expected_return_and_grad(p["policy"], *call_args, **kw)
 
-    compile_grad_s = _first_call_s(value_and_grad)
-    compile_J_s = _first_call_s(value)
+    first_grad_s = _first_call_s(value_and_grad)
+    first_J_s = _first_call_s(value)
     J_ms, J_all = _median_ms(value, repeats)
     G_ms, G_all = _median_ms(value_and_grad, repeats)
+    # the first call = tracing + compilation + one run; the run is taken off
+    compile_grad_s = first_grad_s - 1e-3 * min(G_all)
+    compile_J_s = first_J_s - 1e-3 * min(J_all)
     j_value = float(value())
     grad_flat, _ = ravel_pytree(value_and_grad()[1])
 
@@ -267,6 +271,7 @@ def run_case(name: str, repeats: int, profile: bool, machine_cache: dict) -> dic
         "policy_features": p["P"],
         "params": int(grad_flat.size),
         "compile_s": {"expected_return_and_grad": compile_grad_s, "expected_return": compile_J_s},
+        "first_call_s": {"expected_return_and_grad": first_grad_s, "expected_return": first_J_s},
         "J_ms_median": J_ms,
         "J_and_grad_ms_median": G_ms,
         "J_ms_min": min(J_all),
