@@ -31,8 +31,8 @@ and D_in inputs, RBF policy with N centres, F controls, P features):
 * GP covariance: ``E(E+1)/2 n^2 H`` exponentials, each with a
   ``2 D_in`` flop inner product (the ``a M b^T`` matmul) and ~5 flops
   (two adds, the weight product and the sum);
-* policy: ``F(F+1)/2 N^2 H + F N H`` (its moments) and ``F N^2 H`` (its
-  weights ``(K + sn^2 I)^-1 t``, recomputed every step with an
+* policy: ``F(F+1)/2 N^2 H + F N H`` (its moments) and ``F N^2`` (its
+  weights ``(K + sn^2 I)^-1 t``, computed once per evaluation with an
   ``N^3/3``-flop factorisation);
 * the gradient: reverse mode through checkpointed steps and checkpointed
   pair passes evaluates every forward exponential ~3 times (forward,
@@ -205,13 +205,12 @@ def count_work(E: int, n: int, H: int, N: int, F: int, P: int, d_in: int, D: int
     gp_cov_exps = pairs * n * n * H
     gp_mean_exps = E * n * H
     pol_pairs = F * (F + 1) // 2
-    policy_exps = (pol_pairs * N * N + F * N + F * N * N) * H
+    policy_exps = (pol_pairs * N * N + F * N) * H + F * N * N
     exps = gp_cov_exps + gp_mean_exps + policy_exps
     gp_cov_flops = pairs * H * (n * n * (2 * d_in + 5) + 2 * n * d_in * d_in + d_in**3)
     gp_mean_flops = E * H * (n * d_in * (2 * d_in + 4) + d_in**3)
-    policy_flops = H * (
-        pol_pairs * (N * N * (2 * P + 5) + 2 * N * P * P)
-        + F * (N * N * (2 * P + 3) + N**3 // 3 + 2 * N * N)
+    policy_flops = H * pol_pairs * (N * N * (2 * P + 5) + 2 * N * P * P) + F * (
+        N * N * (2 * P + 3) + N**3 // 3 + 2 * N * N
     )
     step_flops = H * 40 * (D + F + 2) ** 3  # small dense algebra of the step, rough
     flops = gp_cov_flops + gp_mean_flops + policy_flops + step_flops
