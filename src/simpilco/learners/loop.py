@@ -373,7 +373,7 @@ class _Learner:
             "kind": record.kind,
             "seed": record.seed,
             "failed": record.failed,
-            "success": (not record.failed) and self.system.is_success(_as_rollout(record)),
+            "success": (not record.failed) and self.system.is_success(record.to_rollout()),
             "realised_cost": float(np.nansum(per_step[1:])),
             "interaction_seconds": float(record.times[-1] - record.times[0]),
         }
@@ -420,12 +420,6 @@ class _Learner:
                 stored = self.run.load_arrays(record.policy_file)
                 return RBFParams(*(jnp.asarray(stored[name]) for name in RBFParams._fields))
         return initial_params
-
-
-def _as_rollout(record: RolloutRecord):
-    from simpilco.systems import Rollout
-
-    return Rollout(record.states, record.controls, record.times)
 
 
 def summarise(config: LearnerConfig, system: System, metrics: list[dict]) -> dict[str, Any]:

@@ -83,7 +83,7 @@ def iteration_figure(run: RunDirectory, system: System, record: RolloutRecord) -
     ax.set_xlabel("time (s)")
     ax.legend(fontsize=7, loc="best")
     status = (
-        "failed" if record.failed else ("success" if system.is_success(_rollout(record)) else "")
+        "failed" if record.failed else ("success" if system.is_success(record.to_rollout()) else "")
     )
     fig.suptitle(f"{system.name}: rollout {record.index} ({record.kind}) {status}")
     fig.tight_layout()
@@ -91,12 +91,6 @@ def iteration_figure(run: RunDirectory, system: System, record: RolloutRecord) -
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
-
-
-def _rollout(record: RolloutRecord):
-    from simpilco.systems import Rollout
-
-    return Rollout(record.states, record.controls, record.times)
 
 
 def learning_curve(path: Path, metrics: list[dict]) -> Path:

@@ -66,6 +66,12 @@ class RolloutRecord:
     failed: bool
     seed: int
 
+    def to_rollout(self):
+        """The observed data as a :class:`simpilco.systems.Rollout` (for the success test)."""
+        from simpilco.systems import Rollout
+
+        return Rollout(self.states, self.controls, self.times)
+
 
 def _atomic_write(path: Path, data: bytes) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
