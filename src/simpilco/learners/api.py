@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +31,7 @@ def learn(
     *,
     quiet: bool = False,
     system_overrides: dict[str, Any] | None = None,
+    should_stop: Callable[[], bool] | None = None,
     **options: Any,
 ) -> LearningResult:
     """Learn a controller for a system's real version.
@@ -42,6 +44,8 @@ def learn(
             ``runs/<learner>-<system>-seed<seed>-<time>``.
         quiet: print no progress.
         system_overrides: system configuration fields to replace.
+        should_stop: called before each real rollout; the run stops there
+            (resumable) when it returns true, e.g. at a wall-clock deadline.
         **options: any other :class:`~simpilco.learners.config.LearnerConfig` field
             (``max_rollouts``, ``policy_iterations``, ...).
 
@@ -66,15 +70,22 @@ def learn(
         out = Path("runs") / f"{learner}-{system.replace('/', '-')}-seed{seed}-{stamp}"
     run = RunDirectory.create(out, config, _system_document(plant))
     enable_compilation_cache()
-    return run_learning(run, plant, Reporter(quiet=quiet))
+    return run_learning(run, plant, Reporter(quiet=quiet), should_stop)
 
 
-def resume(path: str | os.PathLike, *, quiet: bool = False, **changes: Any) -> LearningResult:
+def resume(
+    path: str | os.PathLike,
+    *,
+    quiet: bool = False,
+    should_stop: Callable[[], bool] | None = None,
+    **changes: Any,
+) -> LearningResult:
     """Continue a run from its last completed rollout.
 
     Args:
         path: the run directory.
         quiet: print no progress.
+        should_stop: as for :func:`learn`.
         **changes: configuration fields to change on the way (only
             ``max_rollouts``, ``confirm_rollouts`` and ``plots``; raising the
             budget of a finished run continues it).
@@ -92,7 +103,7 @@ def resume(path: str | os.PathLike, *, quiet: bool = False, **changes: Any) -> L
         run.config = dataclasses.replace(run.config, **changes)
     plant = get_system(run.config.system, **run.config.system_overrides)
     enable_compilation_cache()
-    return run_learning(run, plant, Reporter(quiet=quiet))
+    return run_learning(run, plant, Reporter(quiet=quiet), should_stop)
 
 
 def plot(path: str | os.PathLike) -> list[Path]:

@@ -109,8 +109,9 @@ class LearningResult:
 
 
 class _Learner:
-    def __init__(self, run: RunDirectory, system: System, reporter: Reporter):
+    def __init__(self, run: RunDirectory, system: System, reporter: Reporter, should_stop=None):
         self.run = run
+        self.should_stop = should_stop
         self.config: LearnerConfig = run.config
         self.system = system
         self.reporter = reporter
@@ -162,6 +163,8 @@ class _Learner:
 
     def _done(self, metrics: list[dict]) -> bool:
         if len(metrics) >= self.config.max_rollouts:
+            return True
+        if self.should_stop is not None and self.should_stop():
             return True
         first = next((m["rollout"] for m in metrics if m["success"]), None)
         return first is not None and len(metrics) >= first + 1 + self.config.confirm_rollouts
@@ -452,6 +455,14 @@ def summarise(config: LearnerConfig, system: System, metrics: list[dict]) -> dic
     }
 
 
-def run_learning(run: RunDirectory, system: System, reporter: Reporter) -> LearningResult:
-    """Run (or continue) the learning loop of ``run``."""
-    return _Learner(run, system, reporter).run_all()
+def run_learning(
+    run: RunDirectory, system: System, reporter: Reporter, should_stop=None
+) -> LearningResult:
+    """Run (or continue) the learning loop of ``run``.
+
+    ``should_stop``, if given, is called before each real rollout; when it
+    returns true the run stops there (between iterations, every record
+    complete) and can be continued later with ``resume``. The benchmark
+    suite's per-run wall-clock budget uses it.
+    """
+    return _Learner(run, system, reporter, should_stop).run_all()
