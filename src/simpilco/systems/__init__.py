@@ -7,12 +7,16 @@ Named configurations (see :mod:`simpilco.systems.registry`)::
     rollout = system.real_rollout(lambda x: 0.0, seed=0)     # the real system
     x1 = system.simplified_step(rollout.states[0], 1.0)       # the simplified model
 
+Your own system: :class:`UserSystem` (:mod:`simpilco.systems.custom`), and any
+Gymnasium environment as its real system (:mod:`simpilco.systems.gym_adapter`).
+
 Importing this package also registers the Gymnasium environments
 ``simpilco/Pendulum-v0``, ``simpilco/PendulumSpring-v0``, ``simpilco/CartPole-v0``
 and ``simpilco/CartPoleBand-v0`` (see :mod:`simpilco.systems.gym_envs`).
 """
 
 from simpilco.systems.cartpole import CartPoleBandConfig
+from simpilco.systems.custom import RolloutError, UserSystem
 from simpilco.systems.pendulum import PendulumSpringConfig
 from simpilco.systems.registry import get_system, system_names
 from simpilco.systems.rollout import Rollout
@@ -24,8 +28,10 @@ __all__ = [
     "CostSpec",
     "PendulumSpringConfig",
     "Rollout",
+    "RolloutError",
     "SuccessSpec",
     "System",
+    "UserSystem",
     "get_system",
     "system_names",
 ]

@@ -14,6 +14,8 @@ name                          k      u_max   dt (s)   T (s)
 ============================  =====  ======  =======  =====
 
 ``pendulum-spring`` and ``cartpole-band`` alone mean the first (k100, k25).
+A name of the form ``path/to/file.py:factory`` or ``package.module:factory``
+is a user system (:mod:`simpilco.systems.custom`).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import dataclasses
 
 from simpilco.errors import ConfigError, UnknownSystemError
 from simpilco.systems.cartpole import CartPoleBandConfig
+from simpilco.systems.custom import UserSystem, is_user_spec, load_user_system
 from simpilco.systems.pendulum import PendulumSpringConfig
 from simpilco.systems.system import Config, System
 
@@ -65,17 +68,20 @@ def system_names() -> list[str]:
     return list(NAMED)
 
 
-def get_system(name: str, **overrides) -> System:
+def get_system(name: str, **overrides) -> System | UserSystem:
     """The named system, with config fields replaced by ``overrides``.
 
     Example::
 
         get_system("pendulum-spring/k100", k=150.0, substeps=20)
+        get_system("examples/gym_pendulum.py:make_system", mass=1.2)  # factory(**overrides)
 
     Raises:
         UnknownSystemError: ``name`` is not a named configuration.
         ConfigError: an override names no field or is out of its range.
     """
+    if is_user_spec(name):
+        return load_user_system(name, **overrides)
     canonical = ALIASES.get(name, name)
     if canonical not in NAMED:
         raise UnknownSystemError(name, [*NAMED, *ALIASES])

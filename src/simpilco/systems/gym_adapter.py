@@ -1,0 +1,167 @@
+"""Any Gymnasium environment with a ``Box`` action space as the real system.
+
+:class:`GymRollout` is a rollout callable for :class:`~simpilco.systems.UserSystem`
+(``rollout=GymRollout(...)``). One call runs one episode of ``horizon``
+control periods:
+
+.. math::
+
+    x_t = \\mathrm{unwrap}(s(o_t)), \\qquad u_t = \\pi(x_t), \\qquad
+    a_t = \\mathrm{clip}(\\alpha \\odot u_t, a_{low}, a_{high}),
+
+where ``o_t`` is the observation, ``s`` the observation-to-state map
+(identity by default), ``alpha`` the action scale, and each action is
+repeated for ``repeat`` environment steps (one control period is
+``repeat`` times the environment's own step). The recorded control is the
+one actually applied, ``a_t / alpha``. ``unwrap`` lists state coordinates
+that are angles: each is shifted by a multiple of ``2 pi`` to lie within
+``pi`` of its previous value, so a recorded angle is continuous (an
+observation that gives an angle only through its sine and cosine loses the
+number of turns, which the GP's difference targets need).
+
+An episode that the environment ends early (``terminated`` or
+``truncated``) returns fewer steps, which the learner records as a failed
+rollout. The environment is created on first use from its id (or taken as
+given) and reused; ``reset(env, seed, x0)`` replaces ``env.reset(seed=seed)``
+where the task's initial state is not Gymnasium's (see
+``examples/gym_pendulum.py``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from simpilco.errors import ConfigError
+
+__all__ = ["GymRollout", "unwrap_angles"]
+
+
+def unwrap_angles(state: np.ndarray, previous: np.ndarray | None, angles: Sequence[int]):
+    """``state`` with each angle moved by ``2 pi k`` to within ``pi`` of ``previous``."""
+    if previous is None or not angles:
+        return state
+    out = state.copy()
+    idx = list(angles)
+    delta = out[idx] - previous[idx]
+    out[idx] = previous[idx] + (delta + np.pi) % (2 * np.pi) - np.pi
+    return out
+
+
+class GymRollout:
+    """Episodes of a Gymnasium environment as real rollouts (see the module docstring).
+
+    Args:
+        env: an environment id (``"Pendulum-v1"``, made with ``gymnasium.make``)
+            or an instance.
+        horizon: control periods per episode H.
+        observation_to_state: ``obs -> state (D,)``; default ``obs`` flattened.
+        action_scale: ``alpha``, a number or (F,): the action is ``alpha * u``.
+        repeat: environment steps per control period, >= 1.
+        unwrap: state coordinates that are angles to make continuous.
+        reset: ``(env, seed, x0) -> obs``; default ``env.reset(seed=seed)``
+            (which cannot start at a chosen ``x0``).
+        make_kwargs: keyword arguments for ``gymnasium.make`` (id only).
+
+    Raises:
+        ConfigError: the action space is not a ``Box``, or an argument is out of range.
+    """
+
+    def __init__(
+        self,
+        env: str | Any,
+        *,
+        horizon: int,
+        observation_to_state: Callable[[Any], np.ndarray] | None = None,
+        action_scale: float | Sequence[float] = 1.0,
+        repeat: int = 1,
+        unwrap: Sequence[int] = (),
+        reset: Callable[[Any, int, np.ndarray | None], Any] | None = None,
+        make_kwargs: dict[str, Any] | None = None,
+    ):
+        if isinstance(horizon, bool) or not isinstance(horizon, int) or horizon < 1:
+            raise ConfigError(f"horizon must be an integer >= 1, got {horizon!r}")
+        if isinstance(repeat, bool) or not isinstance(repeat, int) or repeat < 1:
+            raise ConfigError(f"repeat must be an integer >= 1, got {repeat!r}")
+        scale = np.atleast_1d(np.asarray(action_scale, dtype=float))
+        if scale.ndim != 1 or not np.all(np.isfinite(scale)) or np.any(scale == 0):
+            raise ConfigError(f"action_scale must be finite and non-zero, got {action_scale!r}")
+        self._env_arg = env
+        self._make_kwargs = dict(make_kwargs or {})
+        self._env = None if isinstance(env, str) else env
+        self.horizon = horizon
+        self.observation_to_state = observation_to_state
+        self.action_scale = scale
+        self.repeat = repeat
+        self.unwrap = tuple(int(i) for i in unwrap)
+        self.reset = reset
+        if self._env is not None:
+            self._check_space(self._env)
+
+    @property
+    def env(self):
+        """The environment (made on first use when given as an id)."""
+        if self._env is None:
+            import gymnasium
+
+            self._env = gymnasium.make(self._env_arg, **self._make_kwargs)
+            self._check_space(self._env)
+        return self._env
+
+    def _check_space(self, env) -> None:
+        from gymnasium.spaces import Box
+
+        space = env.action_space
+        if not isinstance(space, Box):
+            raise ConfigError(
+                f"the environment's action space must be a gymnasium.spaces.Box, got {space}"
+            )
+        F = int(np.prod(space.shape))
+        if self.action_scale.size not in (1, F):
+            raise ConfigError(
+                f"action_scale must be a number or have {F} entries, got {self.action_scale.size}"
+            )
+
+    def state_of(self, obs) -> np.ndarray:
+        """The state (D,) of an observation (before unwrapping)."""
+        raw = obs if self.observation_to_state is None else self.observation_to_state(obs)
+        return np.asarray(raw, dtype=float).reshape(-1)
+
+    def __call__(self, policy: Callable, seed: int, x0=None) -> tuple[np.ndarray, np.ndarray]:
+        """Run one episode; ``policy`` maps the state (D,) to the control (F,).
+
+        Returns:
+            ``(states (n+1, D), controls (n, F))`` with ``n = horizon`` unless the
+            environment ended the episode early; :class:`UserSystem` adds the
+            times ``dt * arange(n + 1)`` and checks the shapes.
+        """
+        env = self.env
+        space = env.action_space
+        low = np.asarray(space.low, dtype=float).reshape(-1)
+        high = np.asarray(space.high, dtype=float).reshape(-1)
+        if self.reset is not None:
+            obs = self.reset(env, seed, x0)
+        elif x0 is not None:
+            raise ConfigError("GymRollout needs reset=(env, seed, x0) -> obs to start at x0")
+        else:
+            obs, _ = env.reset(seed=int(seed))
+        states = [self.state_of(obs)]
+        controls: list[np.ndarray] = []
+        for _ in range(self.horizon):
+            u = np.asarray(policy(states[-1].copy()), dtype=float).reshape(-1)
+            action = np.clip(self.action_scale * u, low, high)
+            ended = False
+            for _ in range(self.repeat):
+                obs, _, terminated, truncated, _ = env.step(
+                    action.astype(space.dtype).reshape(space.shape)
+                )
+                if terminated or truncated:
+                    ended = True
+                    break
+            controls.append(action / self.action_scale)
+            states.append(unwrap_angles(self.state_of(obs), states[-1], self.unwrap))
+            if ended:
+                break
+        return np.array(states), np.array(controls)
