@@ -220,6 +220,13 @@ def _configure_learn(p: argparse.ArgumentParser) -> None:
         default=defaults.cma_sigma,
         help="initial CMA-ES step size (default %(default)s)",
     )
+    p.add_argument(
+        "--plain-cma",
+        dest="cma_anchor",
+        action="store_false",
+        help="difference: plain CMA-ES on every policy parameter (the thesis') instead of "
+        "the goal-LQR-anchored search",
+    )
     p.add_argument("--no-plots", action="store_true", help="write no figures")
     p.add_argument("--quiet", action="store_true", help="print no progress")
 
@@ -274,6 +281,7 @@ def _run_learn(args: argparse.Namespace) -> int:
             "cma_popsize",
             "cma_generations",
             "cma_sigma",
+            "cma_anchor",
         )
     }
     try:
@@ -325,6 +333,133 @@ def _run_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+# ---- benchmark, benchmark-report ------------------------------------------------------
+
+
+def _configure_benchmark(p: argparse.ArgumentParser) -> None:
+    from simpilco.benchmark.suite import SUITES
+
+    p.add_argument(
+        "--suite",
+        default=None,
+        help=f"one of {', '.join(SUITES)} (default thesis; --quick means quick)",
+    )
+    p.add_argument(
+        "--learners", default=None, help="comma-separated learners (default pilco,difference)"
+    )
+    p.add_argument("--seeds", type=int, default=None, help="seeds 0..N-1 per configuration")
+    p.add_argument(
+        "--out", type=Path, default=None, help="benchmark directory (default bench/<suite>)"
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="runs at once, each in its own process (default: the number of CPUs)",
+    )
+    p.add_argument(
+        "--max-rollouts-pendulum",
+        type=int,
+        default=None,
+        help="real-rollout budget of a pendulum run (thesis suite: 15)",
+    )
+    p.add_argument(
+        "--max-rollouts-cartpole",
+        type=int,
+        default=None,
+        help="real-rollout budget of a cart-pole run (thesis suite: 25)",
+    )
+    p.add_argument(
+        "--wall-budget",
+        type=float,
+        default=None,
+        metavar="S",
+        help="wall-clock budget of one run in seconds, checked between iterations",
+    )
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="the quick suite: one seed, tiny budgets, a few minutes",
+    )
+    p.add_argument(
+        "--report-only", action="store_true", help="run nothing; rewrite the report of --out"
+    )
+
+
+def _run_benchmark(args: argparse.Namespace) -> int:
+    from simpilco.benchmark import BenchmarkSettings, run_benchmark
+
+    if args.quick and args.suite not in (None, "quick"):
+        raise ConfigError(
+            f"--quick runs the quick suite; it cannot be combined with --suite {args.suite}"
+        )
+    suite = "quick" if args.quick else (args.suite or "thesis")
+    settings = BenchmarkSettings.resolve(
+        suite,
+        learners=args.learners,
+        seeds=args.seeds,
+        out=args.out,
+        workers=args.workers,
+        max_rollouts_pendulum=args.max_rollouts_pendulum,
+        max_rollouts_cartpole=args.max_rollouts_cartpole,
+        wall_budget=args.wall_budget,
+    )
+    if args.report_only:
+        return _write_benchmark_report(settings.out)
+    try:
+        outcomes = run_benchmark(settings)
+    except KeyboardInterrupt:
+        print(f"interrupted; continue with: {settings.command()}", file=sys.stderr)
+        return 130
+    errors = [o for o in outcomes if o.state == "error"]
+    for outcome in errors:
+        print(f"error in {outcome.spec.path}: {outcome.message}", file=sys.stderr)
+    return 1 if errors else 0
+
+
+def _write_benchmark_report(out: Path) -> int:
+    from simpilco.benchmark import write_report
+
+    if not (out / "runs").is_dir():
+        raise ConfigError(f"{out} is not a benchmark directory (no runs/ in it)")
+    for path in write_report(out):
+        print(f"wrote {path}")
+    return 0
+
+
+def _configure_benchmark_report(p: argparse.ArgumentParser) -> None:
+    p.add_argument("out", type=Path, help="the benchmark directory (its --out)")
+
+
+def _run_benchmark_report(args: argparse.Namespace) -> int:
+    return _write_benchmark_report(args.out)
+
+
+# ---- export ------------------------------------------------------------------------
+
+
+def _configure_export(p: argparse.ArgumentParser) -> None:
+    p.add_argument("run", type=Path, help="the run directory")
+    p.add_argument(
+        "--out", type=Path, default=Path("policy.npz"), help="policy file (default %(default)s)"
+    )
+    p.add_argument(
+        "--rollout",
+        type=int,
+        default=None,
+        help="export the policy that ran real rollout N (default: the last one)",
+    )
+
+
+def _run_export(args: argparse.Namespace) -> int:
+    from simpilco.export import EVALUATOR, export_run
+
+    path, index = export_run(args.run, args.out, args.rollout)
+    print(f"wrote {path} (the policy of real rollout {index})")
+    print(f"evaluate it with NumPy alone: {EVALUATOR}")
+    return 0
+
+
 COMMANDS: dict[str, Command] = {
     "systems": Command(
         "list every named system with its parameters", _configure_systems, _run_systems
@@ -341,6 +476,21 @@ COMMANDS: dict[str, Command] = {
         "continue a run from its last recorded rollout", _configure_resume, _run_resume
     ),
     "plot": Command("redraw every figure of a run directory", _configure_plot, _run_plot),
+    "export": Command(
+        "write a run's policy to a small file that NumPy alone evaluates",
+        _configure_export,
+        _run_export,
+    ),
+    "benchmark": Command(
+        "run a benchmark suite (the thesis' chapter 4 over seeds), resumable, then report",
+        _configure_benchmark,
+        _run_benchmark,
+    ),
+    "benchmark-report": Command(
+        "rewrite results.csv, report.md and figures of a benchmark directory",
+        _configure_benchmark_report,
+        _run_benchmark_report,
+    ),
 }
 """Subcommand name -> :class:`Command`."""
 

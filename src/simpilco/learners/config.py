@@ -28,8 +28,8 @@ class LearnerConfig:
             the first GP is trained (>= 1).
         confirm_rollouts: further learning iterations run after the first
             success, to check that it holds (>= 0).
-        n_centres: RBF basis functions of the policy; 0 picks the system's
-            default (20 for pendulums, 10 for cart-poles; PILCO's choices).
+        n_centres: RBF basis functions of the policy; 0 picks the default
+            (20; PILCO's 10 for ``pilco`` on a cart-pole).
         policy_iterations: L-BFGS iterations per policy optimisation (>= 1).
         policy_restarts: restarts from a perturbed point when the line
             search stalls (>= 0).
@@ -37,7 +37,11 @@ class LearnerConfig:
         gp_iterations: L-BFGS iterations per GP hyperparameter start (>= 1).
         cma_sigma: initial CMA-ES step size (> 0), ``difference`` only.
         cma_popsize: CMA-ES population (40); 0 uses pycma's default ``4 + 3 ln n``.
-        cma_generations: most CMA-ES generations (>= 1).
+        cma_generations: most CMA-ES generations, over all runs (>= 1).
+        cma_anchor: ``difference`` on a system with a ``goal_state``: fit half
+            the policy's centres to the goal LQR and search only the rest
+            (:mod:`simpilco.learners.initial_policy`); ``False``: plain CMA-ES
+            on every policy parameter, as in the thesis.
         plots: write figures after each iteration.
     """
 
@@ -55,7 +59,8 @@ class LearnerConfig:
     gp_iterations: int = 200
     cma_sigma: float = 1.0
     cma_popsize: int = 40
-    cma_generations: int = 1000
+    cma_generations: int = 900
+    cma_anchor: bool = True
     plots: bool = True
 
     def __post_init__(self) -> None:
@@ -75,6 +80,8 @@ class LearnerConfig:
         _at_least(self, "cma_generations", 1)
         if not isinstance(self.seed, int) or self.seed < 0:
             raise ConfigError(f"seed must be an integer >= 0, got {self.seed!r}")
+        if not isinstance(self.cma_anchor, bool):
+            raise ConfigError(f"cma_anchor must be true or false, got {self.cma_anchor!r}")
         if not self.cma_sigma > 0:
             raise ConfigError(f"cma_sigma must be > 0, got {self.cma_sigma!r}")
         if self.learner == "pilco" and self.initial_rollouts >= self.max_rollouts:

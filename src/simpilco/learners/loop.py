@@ -35,14 +35,14 @@ from simpilco.engine import (
     RBFParams,
     RBFPolicy,
     SaturatingCost,
-    cost,
     expected_return_grad_and_prediction,
     fit_gp,
     noise_variance,
 )
 from simpilco.learners.config import LearnerConfig
 from simpilco.learners.frame import ModelFrame
-from simpilco.learners.optimisers import cmaes, lbfgs
+from simpilco.learners.initial_policy import anchored_cma, plain_cma
+from simpilco.learners.optimisers import lbfgs
 from simpilco.learners.progress import Reporter
 from simpilco.learners.rundir import RolloutRecord, RunDirectory
 from simpilco.systems import System
@@ -56,9 +56,13 @@ def _seed(seed: int, index: int, purpose: str) -> int:
     return int(np.random.SeedSequence([seed, index, _PURPOSES[purpose]]).generate_state(1)[0])
 
 
-def default_centres(system: System) -> int:
-    """PILCO's RBF sizes: 20 centres for a pendulum, 10 for a cart-pole."""
-    return 20 if system.state_dim == 2 else 10
+def default_centres(system: System, learner: str = "pilco") -> int:
+    """RBF sizes: PILCO's 20 centres for a pendulum and 10 for a cart-pole; 20
+    for any system the ``difference`` learner starts with the anchored CMA-ES
+    (half of them balance at the goal, :mod:`simpilco.learners.initial_policy`)."""
+    if system.state_dim == 2 or learner != "pilco":
+        return 20
+    return 10
 
 
 def gp_padding(n: int, horizon: int) -> int:
@@ -116,7 +120,7 @@ class _Learner:
         self.system = system
         self.reporter = reporter
         self.angles = tuple(system.angle_indices)
-        n_centres = self.config.n_centres or default_centres(system)
+        n_centres = self.config.n_centres or default_centres(system, self.config.learner)
         self.policy = RBFPolicy(
             state_dim=system.state_dim,
             control_dim=system.control_dim,
@@ -277,59 +281,38 @@ class _Learner:
         return frame, self._unravel(jnp.asarray(stored["theta"]))
 
     def _cma_initial_policy(self) -> dict[str, np.ndarray]:
-        """CMA-ES on deterministic simplified-model rollouts from the initial mean (sec. 3.3.1)."""
-        system, policy, angles = self.system, self.policy, self.angles
-        x0 = jnp.asarray(system.init_mean, dtype=float)
-        unravel = self._unravel
-
-        def trajectory(flat):
-            params = unravel(flat)
-
-            def body(x, _):
-                u = policy(params, x)
-                nxt = system.simplified_step(x, u)
-                return nxt, (nxt, u)
-
-            _, (xs, us) = jax.lax.scan(body, x0, None, length=system.horizon)
-            return jnp.concatenate([x0[None], xs]), us
-
-        def rollout_cost(flat):
-            states, _ = trajectory(flat)
-            return cost(self.cost, states[1:], angles).sum()
-
-        batch = jax.jit(jax.vmap(rollout_cost))
-        start = ravel_pytree(self._template_for_cma())[0]
-        self.reporter.begin("CMA-ES on the simplified model")
-        started = time.perf_counter()
-        result = cmaes(
-            lambda X: np.asarray(batch(jnp.asarray(X))),
-            np.asarray(start),
-            sigma=self.config.cma_sigma,
-            popsize=self.config.cma_popsize,
-            max_generations=self.config.cma_generations,
-            seed=_seed(self.config.seed, 0, "cma"),
+        """CMA-ES on the simplified model (sec. 3.3.1), anchored when the system has a goal."""
+        config, system = self.config, self.system
+        options = dict(
+            seed=_seed(config.seed, 0, "cma"),
+            sigma=config.cma_sigma,
+            popsize=config.cma_popsize,
+            generations=config.cma_generations,
             callback=lambda g, f: self.reporter.update(f"generation {g}, best cost {f:.3f}"),
         )
+        anchored = config.cma_anchor and getattr(system, "goal_state", None) is not None
+        kind = "anchored" if anchored else "plain"
+        self.reporter.begin(f"CMA-ES on the simplified model ({kind})")
+        if anchored:
+            found = anchored_cma(system, self.policy, **options)
+        else:
+            seed = _seed(config.seed, 0, "policy-init")
+            start = self.policy.init_params(seed, system.init_mean, system.init_cov)
+            found = plain_cma(system, self.policy, start, **options)
         self.reporter.end()
-        seconds = time.perf_counter() - started
-        states, controls = jax.jit(trajectory)(jnp.asarray(result.x))
         self.reporter.log(
-            f"CMA-ES: simplified-model cost {result.value:.2f} after {result.iterations} "
-            f"generations ({seconds:.1f} s; {result.message})"
+            f"CMA-ES: simplified-model cost {found.cost:.2f} after {found.generations} "
+            f"generations in {found.runs} run(s) ({found.seconds:.1f} s)"
         )
         return {
-            "states": np.asarray(states),
-            "controls": np.asarray(controls),
-            "theta": result.x,
-            "cma_cost": np.asarray(result.value),
-            "cma_generations": np.asarray(result.iterations),
-            "cma_evaluations": np.asarray(result.evaluations),
-            "cma_seconds": np.asarray(seconds),
+            "states": found.states,
+            "controls": found.controls,
+            "theta": found.theta,
+            "cma_cost": np.asarray(found.cost),
+            "cma_generations": np.asarray(found.generations),
+            "cma_evaluations": np.asarray(found.evaluations),
+            "cma_seconds": np.asarray(found.seconds),
         }
-
-    def _template_for_cma(self) -> RBFParams:
-        seed = _seed(self.config.seed, 0, "policy-init")
-        return self.policy.init_params(seed, self.system.init_mean, self.system.init_cov)
 
     def _rollout(self, index: int, kind: str, params, policy_file: str) -> RolloutRecord:
         seed = _seed(self.config.seed, index, "rollout")

@@ -113,6 +113,13 @@ class System:
         """(D,) generous bound on ``|x_i|`` beyond which a state is out of bounds."""
         return np.array(self.physics.state_limits, dtype=float)
 
+    @cached_property
+    def goal_state(self) -> np.ndarray:
+        """(D,) the upright equilibrium whose tip is the cost's target: angles pi, rest 0."""
+        goal = np.zeros(self.state_dim)
+        goal[list(self.angle_indices)] = np.pi
+        return _readonly(goal)
+
     def sample_initial_state(self, rng: np.random.Generator) -> np.ndarray:
         """One draw from ``N(init_mean, init_cov)``."""
         std = np.sqrt(np.diag(self.init_cov))

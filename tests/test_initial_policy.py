@@ -1,0 +1,79 @@
+"""The difference learner's CMA-ES initial policy on the simplified model."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from simpilco.engine import RBFPolicy
+from simpilco.learners.initial_policy import anchored_cma, plain_cma, simplified_rollout
+from simpilco.systems import get_system
+
+
+def _policy(system, n_centres):
+    return RBFPolicy(
+        state_dim=system.state_dim,
+        control_dim=system.control_dim,
+        u_max=float(system.u_max),
+        angle_indices=tuple(system.angle_indices),
+        n_centres=n_centres,
+    )
+
+
+@pytest.fixture(scope="module")
+def anchored():
+    system = get_system("cartpole")
+    policy = _policy(system, 20)
+    # A budget far too small to learn a swing-up: whatever balances comes from the anchoring.
+    found = anchored_cma(system, policy, seed=3, sigma=1.0, popsize=8, generations=4, runs=2)
+    return system, policy, found
+
+
+def test_anchored_policy_balances_from_near_the_goal(anchored):
+    system, policy, found = anchored
+    _, unravel = jax.flatten_util.ravel_pytree(
+        policy.init_params(0, system.init_mean, system.init_cov)
+    )
+    params = unravel(jnp.asarray(found.theta))
+    rng = np.random.default_rng(0)
+    starts = system.goal_state + 0.05 * rng.standard_normal((8, system.state_dim))
+    rollout = jax.jit(jax.vmap(lambda x0: simplified_rollout(system, policy, params, x0)[0]))
+    states = np.asarray(rollout(jnp.asarray(starts)))
+    tip_error = np.linalg.norm(
+        system.tip(states.reshape(-1, system.state_dim)) - system.cost.target, axis=-1
+    )
+    assert tip_error.max() < 0.1, "the goal LQR half of the policy must hold the pole up"
+    assert np.abs(states[:, :, 0]).max() < 0.5
+
+
+def test_anchored_policy_is_near_zero_at_the_goal(anchored):
+    system, policy, found = anchored
+    _, unravel = jax.flatten_util.ravel_pytree(
+        policy.init_params(0, system.init_mean, system.init_cov)
+    )
+    u = policy(unravel(jnp.asarray(found.theta)), jnp.asarray(system.goal_state))
+    assert abs(float(u[0])) < 0.05 * system.u_max
+
+
+def test_search_reports_its_effort_and_reference(anchored):
+    system, _, found = anchored
+    assert found.generations == 4 and found.runs == 2
+    assert found.states.shape == (system.horizon + 1, system.state_dim)
+    assert found.controls.shape == (system.horizon, system.control_dim)
+    np.testing.assert_allclose(found.states[0], system.init_mean)
+    assert np.all(np.abs(found.controls) <= system.u_max)
+
+
+def test_plain_search_is_deterministic_and_lowers_the_cost():
+    system = get_system("pendulum")
+    policy = _policy(system, 5)
+    start = policy.init_params(0, system.init_mean, system.init_cov)
+    runs = [
+        plain_cma(system, policy, start, seed=1, sigma=0.5, popsize=8, generations=6)
+        for _ in range(2)
+    ]
+    np.testing.assert_array_equal(runs[0].theta, runs[1].theta)
+    x0 = jnp.asarray(system.init_mean)
+    start_states, _ = simplified_rollout(system, policy, start, x0)
+    start_cost = float(np.sum(system.cost_of(np.asarray(start_states))[1:]))
+    assert runs[0].cost <= start_cost + 1e-9
