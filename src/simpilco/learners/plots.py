@@ -7,6 +7,8 @@ control signal, and the per-step cost.
 
 from __future__ import annotations
 
+import warnings
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +16,7 @@ import numpy as np
 from simpilco.learners.rundir import RolloutRecord, RunDirectory
 from simpilco.systems import System
 
-__all__ = ["iteration_figure", "learning_curve", "plot_run"]
+__all__ = ["iteration_figure", "learning_curve", "learning_curves", "plot_run"]
 
 
 def _pyplot():
@@ -26,15 +28,33 @@ def _pyplot():
     return plt
 
 
-def iteration_figure(run: RunDirectory, system: System, record: RolloutRecord) -> Path:
-    """Write ``figures/rollout_NNN.png`` for one real rollout and return its path."""
+def iteration_figure(
+    run: RunDirectory,
+    system: System,
+    record: RolloutRecord,
+    *,
+    coordinates: Sequence[int] | None = None,
+    path: Path | None = None,
+    title: str | None = None,
+) -> Path:
+    """Write the figure of one real rollout and return its path.
+
+    Args:
+        run: the run directory.
+        system: the run's system.
+        record: the rollout.
+        coordinates: state coordinates to draw, in this order (default all).
+        path: where to write it (default ``figures/rollout_NNN.png`` of the run).
+        title: the figure's title (default system, rollout, kind and outcome).
+    """
     plt = _pyplot()
     prediction = run.load_arrays(record.policy_file) if record.kind == "policy" else None
     reference = run.load_arrays("reference.npz")
     t = record.times
-    D = system.state_dim
+    coordinates = list(range(system.state_dim)) if coordinates is None else list(coordinates)
+    D = len(coordinates)
     fig, axes = plt.subplots(D + 2, 1, figsize=(7, 1.9 * (D + 2)), sharex=True)
-    for i, ax in enumerate(axes[:D]):
+    for i, ax in zip(coordinates, axes[:D], strict=True):
         ax.plot(t, record.states[:, i], color="C0", lw=1.5, label="real (observed)")
         if prediction is not None:
             mean = prediction["predicted_means"][:, i]
@@ -85,9 +105,12 @@ def iteration_figure(run: RunDirectory, system: System, record: RolloutRecord) -
     status = (
         "failed" if record.failed else ("success" if system.is_success(record.to_rollout()) else "")
     )
-    fig.suptitle(f"{system.name}: rollout {record.index} ({record.kind}) {status}")
+    if title is None:
+        title = f"{system.name}: rollout {record.index} ({record.kind}) {status}"
+    fig.suptitle(title)
     fig.tight_layout()
-    path = run.path / "figures" / f"rollout_{record.index:03d}.png"
+    if path is None:
+        path = run.path / "figures" / f"rollout_{record.index:03d}.png"
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
@@ -108,6 +131,37 @@ def learning_curve(path: Path, metrics: list[dict]) -> Path:
     ax.set_xlabel("real rollout")
     ax.set_ylabel("sum of per-step cost")
     ax.set_title("learning curve (green: success)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def learning_curves(path: Path, curves: dict[str, np.ndarray], title: str) -> Path:
+    """Realised cost per real rollout over seeds: median line and interquartile band per learner.
+
+    Args:
+        path: the PNG to write.
+        curves: learner -> ``(seeds, rollouts)`` realised costs (NaN where a
+            seed has no such rollout).
+        title: the figure's title.
+    """
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    for colour, (learner, costs) in enumerate(curves.items()):
+        costs = np.atleast_2d(np.asarray(costs, dtype=float))
+        x = np.arange(1, costs.shape[1] + 1)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns
+            low, median, high = np.nanpercentile(costs, [25, 50, 75], axis=0)
+        label = f"{learner} (median of {costs.shape[0]} seed{'s' * (costs.shape[0] != 1)})"
+        ax.plot(x, median, "o-", color=f"C{colour}", ms=3, label=label)
+        ax.fill_between(x, low, high, color=f"C{colour}", alpha=0.2, lw=0)
+    ax.set_xlabel("real rollout")
+    ax.xaxis.get_major_locator().set_params(integer=True)
+    ax.set_ylabel("realised cost (sum over steps)")
+    ax.set_title(title, fontsize=10)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=90)

@@ -1,0 +1,425 @@
+"""The benchmark suite: settings, skip/resume of runs, the wall-clock budget and the report.
+
+The fast tests use synthetic run directories (written here through
+:class:`~simpilco.learners.RunDirectory`, no learning) and replace the
+learning functions the runner calls; the slow test runs ``simpilco
+benchmark --quick`` end to end.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from simpilco.benchmark import BenchmarkSettings, run_benchmark, write_report
+from simpilco.benchmark import report as report_module
+from simpilco.benchmark import runner as runner_module
+from simpilco.benchmark.report import _thesis_coordinates, collect, quantile, representative
+from simpilco.benchmark.suite import THESIS
+from simpilco.cli import main
+from simpilco.errors import ConfigError
+from simpilco.learners import LearnerConfig, RunDirectory
+from simpilco.learners.loop import summarise
+from simpilco.learners.rundir import RolloutRecord
+from simpilco.systems import get_system
+
+
+def fake_run(
+    path: Path,
+    learner: str,
+    system_name: str,
+    seed: int,
+    *,
+    to_success: int | None,
+    rollouts: int,
+    max_rollouts: int,
+    seconds: float = 10.0,
+) -> None:
+    """A run directory as a real run leaves it, with made-up rollouts, predictions and metrics."""
+    system = get_system(system_name)
+    config = LearnerConfig(
+        learner=learner, system=system_name, seed=seed, max_rollouts=max_rollouts
+    )
+    run = RunDirectory.create(path, config, {"name": system_name, "config": {}})
+    rng = np.random.default_rng(seed)
+    H, D, F = system.horizon, system.state_dim, system.control_dim
+    times = np.arange(H + 1) * system.dt
+    if learner == "difference":
+        run.save_arrays(
+            "reference.npz",
+            {"states": rng.normal(size=(H + 1, D)), "controls": rng.normal(size=(H, F))},
+        )
+    metrics = []
+    for index in range(rollouts):
+        kind = "policy" if index > 0 else ("random" if learner == "pilco" else "initial")
+        policy_file = f"policies/policy_{index:03d}.npz" if kind == "policy" else ""
+        if kind == "policy":
+            run.save_arrays(
+                policy_file,
+                {
+                    "predicted_means": rng.normal(size=(H + 1, D)),
+                    "predicted_covs": np.broadcast_to(0.01 * np.eye(D), (H + 1, D, D)),
+                    "predicted_costs": rng.uniform(size=H + 1),
+                },
+            )
+        states = rng.normal(size=(H + 1, D))
+        run.save_rollout(
+            RolloutRecord(
+                index, states, rng.normal(size=(H, F)), times, kind, policy_file, False, 0
+            )
+        )
+        line = {
+            "rollout": index,
+            "success": to_success is not None and index + 1 >= to_success,
+            "failed": False,
+            "realised_cost": 30.0 / (index + 1),
+            "interaction_seconds": float(times[-1]),
+            "seconds_gp": seconds / 2,
+            "seconds_policy": seconds / 4,
+            "seconds_other": seconds / 4,
+        }
+        run.append_metrics(line)
+        metrics.append(line)
+    run.write_summary(summarise(config, system, metrics))
+
+
+def run_path(out: Path, learner: str, system: str, seed: int) -> Path:
+    return out / "runs" / learner / system / f"seed{seed}"
+
+
+# ---- statistics and settings --------------------------------------------------------------
+
+
+def test_quantile_keeps_runs_without_success_infinite():
+    assert quantile([1.0, 2.0, 3.0], 0.5) == 2.0
+    assert quantile([1.0, 2.0, 3.0, 4.0], 0.25) == pytest.approx(1.75)
+    assert quantile([1.0, 2.0, math.inf], 0.5) == 2.0
+    assert quantile([1.0, math.inf, math.inf], 0.5) == math.inf
+    assert quantile([1.0, 2.0, math.inf], 0.75) == math.inf
+    assert math.isnan(quantile([], 0.5))
+
+
+def test_thesis_suite_has_every_configuration_with_its_budget(tmp_path):
+    settings = BenchmarkSettings.resolve("thesis", seeds=3, out=tmp_path / "b", workers=2)
+    runs = settings.runs()
+    assert len(runs) == 6 * 2 * 3
+    assert {r.system for r in runs} == set(THESIS)
+    assert {r.max_rollouts for r in runs if r.system.startswith("pendulum")} == {15}
+    assert {r.max_rollouts for r in runs if r.system.startswith("cartpole")} == {25}
+    assert all(r.options["plots"] is False for r in runs)
+    first = runs[0]
+    assert Path(first.path) == tmp_path / "b" / "runs" / "pilco" / "pendulum-spring/k100" / "seed0"
+    assert "--seeds 3" in settings.command() and "--workers 2" in settings.command()
+    assert [THESIS[s].rows["difference"].seconds for s in THESIS] == [212, 410, 602, 218, 405, 2328]
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"seeds": 0}, "--seeds must be an integer >= 1, got 0"),
+        ({"workers": 0}, "--workers must be an integer >= 1"),
+        ({"max_rollouts_pendulum": 1}, "--max-rollouts-pendulum must be an integer >= 2"),
+        ({"max_rollouts_cartpole": 1.5}, "--max-rollouts-cartpole must be an integer >= 2"),
+        ({"wall_budget": 0}, "--wall-budget must be a number of seconds > 0"),
+        (
+            {"learners": "pilco,sac"},
+            "--learners must be a comma-separated list of pilco, difference",
+        ),
+        ({"learners": "pilco,pilco"}, "--learners names a learner twice"),
+    ],
+)
+def test_bad_settings_name_the_option_and_its_range(options, message):
+    with pytest.raises(ConfigError, match=message):
+        BenchmarkSettings.resolve("thesis", **options)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--suite", "nope"], "--suite must be one of thesis, quick, got 'nope'"),
+        (["--quick", "--suite", "thesis"], "cannot be combined with --suite thesis"),
+        (["--seeds", "-1"], "--seeds must be an integer >= 1, got -1"),
+        (["--wall-budget", "-5"], "--wall-budget must be a number of seconds > 0"),
+    ],
+)
+def test_cli_bad_input_exits_2_with_the_field(argv, message, tmp_path, capsys):
+    assert main(["benchmark", "--out", str(tmp_path / "b"), *argv]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "b").exists()
+
+
+def test_cli_report_of_a_directory_without_runs_exits_2(tmp_path, capsys):
+    assert main(["benchmark-report", str(tmp_path)]) == 2
+    assert "not a benchmark directory" in capsys.readouterr().err
+
+
+# ---- skip, resume and the wall-clock budget ----------------------------------------------
+
+
+class FakeLearning:
+    """Stands in for ``learn`` and ``resume``: records the calls, writes a finished run."""
+
+    def __init__(self, success: bool = True):
+        self.calls: list[tuple[str, str, float]] = []
+        self.success = success
+
+    def _finish(self, path, learner, system, seed, max_rollouts, should_stop):
+        stop = should_stop()
+        to_success = 2 if self.success and not stop else None
+        rollouts = 1 if stop else (2 if self.success else max_rollouts)
+        if not (Path(path) / "config.json").is_file():
+            fake_run(Path(path), learner, system, seed, to_success=to_success,
+                     rollouts=rollouts, max_rollouts=max_rollouts)  # fmt: skip
+        else:
+            summary = json.loads((Path(path) / "summary.json").read_text())
+            summary.update(success=to_success is not None, rollouts_to_success=to_success,
+                           rollouts=rollouts, max_rollouts=max_rollouts)  # fmt: skip
+            (Path(path) / "summary.json").write_text(json.dumps(summary))
+
+        class Result:
+            pass
+
+        result = Result()
+        result.summary = json.loads((Path(path) / "summary.json").read_text())
+        return result
+
+    def learn(self, system, learner, seed, path, *, quiet, should_stop, max_rollouts, **options):
+        assert quiet and options["plots"] is False
+        self.calls.append(("learn", str(path), should_stop()))
+        return self._finish(path, learner, system, seed, max_rollouts, should_stop)
+
+    def resume(self, path, *, quiet, should_stop, max_rollouts):
+        self.calls.append(("resume", str(path), should_stop()))
+        config = json.loads((Path(path) / "config.json").read_text())["learner"]
+        return self._finish(
+            path, config["learner"], config["system"], config["seed"], max_rollouts, should_stop
+        )
+
+
+@pytest.fixture
+def fake(monkeypatch):
+    learning = FakeLearning()
+    monkeypatch.setattr(runner_module, "learn", learning.learn)
+    monkeypatch.setattr(runner_module, "resume", learning.resume)
+    monkeypatch.setattr(report_module, "write_report", lambda out: [])
+    return learning
+
+
+def test_finished_runs_are_skipped_half_finished_resumed_new_learned(tmp_path, fake):
+    out = tmp_path / "b"
+    settings = BenchmarkSettings.resolve(
+        "quick", learners="difference,pilco", seeds=3, out=out, workers=1
+    )
+    system = "pendulum-spring/k100"
+    # seed 0 of difference succeeded; seed 1 has one rollout of three; seed 2 is new
+    fake_run(run_path(out, "difference", system, 0), "difference", system, 0,
+             to_success=1, rollouts=1, max_rollouts=3)  # fmt: skip
+    fake_run(run_path(out, "difference", system, 1), "difference", system, 1,
+             to_success=None, rollouts=1, max_rollouts=3)  # fmt: skip
+    # pilco seed 0 spent its rollout budget without success: finished too
+    fake_run(run_path(out, "pilco", system, 0), "pilco", system, 0,
+             to_success=None, rollouts=3, max_rollouts=3)  # fmt: skip
+    # pilco seed 1: a crash left its directory without any file
+    (run_path(out, "pilco", system, 1) / "rollouts").mkdir(parents=True)
+    lines = []
+    outcomes = run_benchmark(settings, echo=lines.append)
+    called = {
+        (kind, Path(path).relative_to(out / "runs").as_posix()) for kind, path, _ in fake.calls
+    }
+    assert called == {
+        ("resume", f"difference/{system}/seed1"),
+        ("learn", f"difference/{system}/seed2"),
+        ("learn", f"pilco/{system}/seed1"),
+        ("learn", f"pilco/{system}/seed2"),
+    }
+    assert [o.state for o in outcomes] == ["skipped", "finished", "finished"] + [
+        "skipped", "finished", "finished"]  # fmt: skip
+    assert "6 runs: 2 finished (skipped), 1 to resume, 3 new" in lines[0].splitlines()[1]
+    assert any("[6/6 done" in line for line in lines)
+    status = json.loads((run_path(out, "difference", system, 1).parent / "seed1.json").read_text())
+    assert status["state"] == "finished" and status["max_rollouts"] == 3
+    # the same command again does nothing
+    fake.calls.clear()
+    assert {o.state for o in run_benchmark(settings, echo=lines.append)} == {"skipped"}
+    assert fake.calls == []
+    recorded = json.loads((out / "benchmark.json").read_text())
+    assert len(recorded["invocations"]) == 2
+    assert recorded["invocations"][0]["command"] == settings.command()
+    assert recorded["invocations"][0]["machine"]["cpu_count"] >= 1
+
+
+def test_wall_budget_stops_a_run_and_counts_every_session(tmp_path, fake):
+    out = tmp_path / "b"
+    tight = BenchmarkSettings.resolve(
+        "quick", learners="pilco", out=out, workers=1, wall_budget=1e-6
+    )
+    (outcome,) = run_benchmark(tight, echo=lambda _: None)
+    assert outcome.state == "wall_budget"
+    assert fake.calls[0][2] is True  # should_stop was already true
+    assert not outcome.summary["success"] and outcome.summary["rollouts"] == 1
+    # its budget is spent: skipped, until the budget is raised
+    fake.calls.clear()
+    assert run_benchmark(tight, echo=lambda _: None)[0].state == "skipped"
+    assert fake.calls == []
+    status_path = run_path(out, "pilco", "pendulum-spring/k100", 0).with_name("seed0.json")
+    status = json.loads(status_path.read_text())
+    status["elapsed_seconds"] = 100.0  # as if the first session had taken 100 s
+    status_path.write_text(json.dumps(status))
+    raised = BenchmarkSettings.resolve("quick", learners="pilco", out=out, workers=1,
+                                       wall_budget=150)  # fmt: skip
+    (outcome,) = run_benchmark(raised, echo=lambda _: None)
+    assert fake.calls == [("resume", str(run_path(out, "pilco", "pendulum-spring/k100", 0)), False)]
+    assert outcome.state == "finished" and outcome.summary["success"]
+    assert json.loads(status_path.read_text())["elapsed_seconds"] >= 100.0
+    lower = BenchmarkSettings.resolve("quick", learners="pilco", out=out, workers=1,
+                                      wall_budget=50)  # fmt: skip
+    fake.calls.clear()
+    assert run_benchmark(lower, echo=lambda _: None)[0].state == "skipped"
+
+
+def test_a_failing_run_is_reported_and_the_suite_goes_on(tmp_path, monkeypatch, capsys):
+    def broken(*args, **kwargs):
+        raise RuntimeError("GP exploded")
+
+    monkeypatch.setattr(runner_module, "learn", broken)
+    out = tmp_path / "b"
+    assert main(["benchmark", "--quick", "--out", str(out), "--workers", "1"]) == 1
+    err = capsys.readouterr().err
+    assert "RuntimeError: GP exploded" in err
+    status = json.loads(
+        run_path(out, "difference", "pendulum-spring/k100", 0).with_name("seed0.json").read_text()
+    )
+    assert status["state"] == "error" and "GP exploded" in status["message"]
+    assert (out / "report.md").is_file()
+
+
+# ---- the report ---------------------------------------------------------------------------
+
+
+def test_report_tables_targets_csv_and_figures(tmp_path):
+    out = tmp_path / "b"
+    settings = BenchmarkSettings.resolve("thesis", seeds=3, out=out, workers=2)
+    k100, k25 = "pendulum-spring/k100", "cartpole-band/k25"
+    # k100: difference succeeds in 2, 2, 3 rollouts; pilco in 4, 6 and once never
+    for seed, n in enumerate([2, 2, 3]):
+        fake_run(run_path(out, "difference", k100, seed), "difference", k100, seed,
+                 to_success=n, rollouts=n, max_rollouts=15, seconds=50.0 + seed)  # fmt: skip
+    for seed, n in enumerate([4, 6, None]):
+        fake_run(run_path(out, "pilco", k100, seed), "pilco", k100, seed, to_success=n,
+                 rollouts=n or 15, max_rollouts=15, seconds=300.0)  # fmt: skip
+    # k25: difference fails twice in three (misses its targets); no pilco runs
+    for seed, n in enumerate([5, None, None]):
+        fake_run(run_path(out, "difference", k25, seed), "difference", k25, seed,
+                 to_success=n, rollouts=n or 25, max_rollouts=25, seconds=400.0)  # fmt: skip
+    # one run still in progress
+    fake_run(run_path(out, "pilco", k25, 0), "pilco", k25, 0, to_success=None, rollouts=2,
+             max_rollouts=25)  # fmt: skip
+    (out / "benchmark.json").write_text(
+        json.dumps(
+            {
+                **settings.to_dict(),
+                "invocations": [
+                    {
+                        "command": settings.command(),
+                        "machine": runner_module.machine_info(),
+                        "settings": settings.to_dict(),
+                    }
+                ],
+            }
+        )
+    )
+    (out / "notes.md").write_text("Closing note by hand.")
+    written = write_report(out)
+    report = (out / "report.md").read_text()
+
+    with open(out / "results.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 10
+    summary_keys = json.loads((run_path(out, "pilco", k100, 0) / "summary.json").read_text())
+    assert set(summary_keys) <= set(rows[0])
+    assert {row["outcome"] for row in rows} == {"success", "rollout budget spent", "in progress"}
+
+    assert "**PARTIAL RESULTS: 9 of 36 runs finished.**" in report
+    assert settings.command() in report
+    assert "Machine (where the last command ran)" in report
+    # the thesis' table for k100 beside ours (wall: 2 x 50, 2 x 51, 3 x 52 s)
+    assert "| Our Algorithm (thesis, one run) | 2 | 212 s |" in report
+    assert "| PILCO (thesis, one run) | 6 | 1306 s |" in report
+    assert (
+        "| `difference` (here: median [IQR] of 3 seeds) | 1 [1, 1.5] | 102 s [101 s, 129 s] |"
+        in (report)
+    )
+    assert "| `pilco` (here: median [IQR] of 3 seeds) | 5 [4, > 14] |" in report
+    assert 'thesis section 4.1, table "Stiffness 100 N/m"' in report
+    assert "| `difference` | 3 | 3/3 (100 %) | 2 [2, 2.5] |" in report
+    assert "| `pilco` | 3 | 2/3 (67 %) | 6 [5, > 15] |" in report
+    # targets: met on k100, missed on k25 and said so
+    assert f"| {k100} | `difference` median wall time < 212 s (thesis) | 102 s | yes |" in report
+    assert f"| {k25} | `difference` median learning iterations <= 2 (thesis) with >= 80% " in report
+    assert "> 24 iterations, 33% success | **MISSED** |" in report
+    assert f"- {k25}: `difference` median wall time < 218 s (thesis); measured 10000 s." in report
+    assert "no pilco runs | not measured |" in report
+    assert "- `difference` seed 1: rollout budget spent after 25 rollout(s)" in report
+    assert report.rstrip().endswith("Closing note by hand.")
+
+    names = {p.name for p in written}
+    assert {
+        "pendulum-spring-k100_learning_curves.png",
+        "pendulum-spring-k100_difference_seed1.png",  # (2, 100 s), [(2, 102 s)], (3, 156 s)
+        "pendulum-spring-k100_pilco_seed1.png",
+        "cartpole-band-k25_learning_curves.png",
+        "cartpole-band-k25_difference_seed1.png",
+    } <= names
+    for path in written:
+        assert path.is_file() and path.stat().st_size > 0
+        assert path.suffix != ".png" or path.read_bytes()[:4] == b"\x89PNG"
+    assert "(figures/pendulum-spring-k100_pilco_seed1.png)" in report
+    assert "real rollout (initial policy: no GP prediction before it)" not in report
+
+    # every CLI way of writing the report gives the same
+    assert main(["benchmark-report", str(out)]) == 0
+    assert main(["benchmark", "--suite", "thesis", "--out", str(out), "--report-only"]) == 0
+    assert (out / "report.md").read_text() == report
+
+
+def test_representative_seed_and_thesis_coordinates(tmp_path):
+    out = tmp_path / "b"
+    system = "pendulum-spring/k100"
+    for seed, n in enumerate([None, 3, 2, 5, 4]):
+        fake_run(run_path(out, "pilco", system, seed), "pilco", system, seed, to_success=n,
+                 rollouts=n or 6, max_rollouts=6)  # fmt: skip
+    assert representative(collect(out)).summary["seed"] == 4  # 2, 3, [4], 5, none
+    assert _thesis_coordinates(get_system(system)) == [1]  # phi
+    assert _thesis_coordinates(get_system("cartpole-band/k25")) == [0, 1, 3, 2]
+
+
+# ---- end to end ----------------------------------------------------------------------------
+
+
+@pytest.mark.slow
+def test_quick_benchmark_end_to_end(tmp_path, capsys):
+    out = tmp_path / "quick"
+    assert main(["benchmark", "--quick", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "2 runs: 0 finished (skipped), 0 to resume, 2 new" in printed
+    with open(out / "results.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert {(r["learner"], r["system"]) for r in rows} == {
+        ("pilco", "pendulum-spring/k100"),
+        ("difference", "pendulum-spring/k100"),
+    }
+    report = (out / "report.md").read_text()
+    assert (
+        "## pendulum-spring/k100" in report and "| Our Algorithm (thesis, one run) | 2 |" in report
+    )
+    figures = sorted(p.name for p in (out / "figures").glob("*.png"))
+    assert "pendulum-spring-k100_learning_curves.png" in figures
+    assert any(name.startswith("pendulum-spring-k100_difference_seed0") for name in figures)
+    # again: everything is finished, nothing runs
+    assert main(["benchmark", "--quick", "--out", str(out)]) == 0
+    assert "2 runs: 2 finished (skipped), 0 to resume, 0 new" in capsys.readouterr().out
