@@ -412,7 +412,13 @@ def _machine_lines(settings: dict[str, Any] | None) -> list[str]:
         f"Machine ({note}): {machine['platform']}, {machine['cpu']}, "
         f"{machine['cpu_count']} CPUs; Python {machine['python']}, JAX {machine['jax']} "
         f"(jaxlib {machine['jaxlib']}, backend {machine['jax_backend']}), "
-        f"NumPy {machine['numpy']}."
+        f"NumPy {machine['numpy']}.",
+        "",
+        "Wall time is each run's own, from its `summary.json`: GP training, policy "
+        "optimisation (CMA-ES included) and the rest (real rollouts, bookkeeping); process "
+        "start and imports are not counted. JAX's persistent compilation cache "
+        f"(`{machine.get('jax_compilation_cache', '?')}`) was on: runs after the first of a "
+        "shape load its compiled programs.",
     ]
 
 

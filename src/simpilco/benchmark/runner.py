@@ -308,6 +308,7 @@ def _clear_unstarted(path: Path) -> None:
 def execute(spec: RunSpec) -> RunOutcome:
     """Run, continue or skip one run (in a worker process); never raises on a failed run."""
     started = time.perf_counter()
+    session = time.time()
     state = run_state(spec)
     path = Path(spec.path)
     if state == "finished":
@@ -330,6 +331,7 @@ def execute(spec: RunSpec) -> RunOutcome:
                 "max_rollouts": spec.max_rollouts,
                 "message": message,
                 "pid": os.getpid(),
+                "session_started": session,
                 "updated": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             },
         )
@@ -383,6 +385,7 @@ def machine_info() -> dict[str, Any]:
                 break
     except OSError:
         pass
+    cache = os.environ.get("SIMPILCO_JAX_CACHE", "") or "~/.cache/simpilco/jax"
     return {
         "platform": platform.platform(),
         "cpu": cpu,
@@ -392,6 +395,7 @@ def machine_info() -> dict[str, Any]:
         "jaxlib": jaxlib.__version__,
         "numpy": numpy.__version__,
         "jax_backend": jax.default_backend(),
+        "jax_compilation_cache": cache,
     }
 
 
@@ -453,6 +457,7 @@ class _Progress:
         self.total, self.done, self.echo = total, done, echo
         self.seen: dict[str, str] = {}
         self.started = time.perf_counter()
+        self.session = time.time()
 
     def stamp(self) -> str:
         return f"[{self.done}/{self.total} done, {time.perf_counter() - self.started:.0f} s]"
@@ -464,12 +469,21 @@ class _Progress:
 
     def poll(self, running: Iterable[RunSpec]) -> None:
         for spec in running:
-            if load_status(spec).get("state") != "running":
-                continue
+            status = load_status(spec)
+            if status.get("state") != "running" or status["session_started"] < self.session:
+                continue  # queued, or left "running" by an earlier session that was killed
             state = _observe(spec)
             if self.seen.get(spec.path) != state:
                 self.seen[spec.path] = state
                 self.echo(f"{self.stamp()} {spec.label}: {state}")
+
+
+def _result(future: cf.Future, spec: RunSpec) -> RunOutcome:
+    """A worker's outcome; a worker that died (killed, out of memory) is an ``error`` outcome."""
+    try:
+        return future.result()
+    except Exception as exc:
+        return RunOutcome(spec, "error", None, 0.0, f"worker process failed: {exc!r}")
 
 
 def run_benchmark(
@@ -512,7 +526,7 @@ def run_benchmark(
                 while pending:
                     done, _ = cf.wait(pending, timeout=poll_seconds, return_when="FIRST_COMPLETED")
                     for future in done:
-                        outcome = future.result()
+                        outcome = _result(future, pending[future])
                         del pending[future]
                         outcomes[outcome.spec.path] = outcome
                         progress.finished(outcome)
