@@ -23,7 +23,10 @@ One step from ``s_t ~ N(m, S)``:
 5. the cost is taken of the real state ``x^R_{t+1} ~ N(m' + x^A_{t+1}, S')``
    (eq. 3.5-3.7, 3.13).
 
-With a zero reference this is PILCO's ``propagate.m``. The expected return
+With a zero reference this is PILCO's ``propagate.m``. Steps 1-2
+(:func:`state_control_moments`), step 3 (:func:`gp_at_features`) and the
+scan over the horizon (:func:`scan_prediction`) are shared with the
+residual model of :mod:`simpilco.engine.residual`. The expected return
 is ``J = sum_{t=1}^{H} E[c(x^R_t)]`` (eq. 3.1/3.7, the constant ``t = 0``
 term dropped) and ``dJ/dtheta`` comes from reverse-mode autodiff through
 the whole ``lax.scan`` (eq. 3.15-3.20). When the ``n x n`` kernel products
@@ -103,15 +106,44 @@ def dynamics_features(states, controls, angles: Sequence[int]) -> jnp.ndarray:
     return features(q, angles)
 
 
-def _step(policy, angles, prepared, gp: GPPosterior, mean, cov, ref_x, ref_u):
-    D = mean.shape[0]
+def state_control_moments(policy, prepared, mean, cov, ref_x, ref_u):
+    """Steps 1-2: the joint ``q = [s_t, u^D_t]`` of ``s_t ~ N(mean, cov)``.
+
+    Args:
+        policy: static policy description; ``prepared`` its
+            :meth:`prepare`-d parameters.
+        mean, cov: moments of ``s_t``.
+        ref_x, ref_u: the reference ``x^A_t``, ``u^A_t`` (zeros: ``q = [x_t, u_t]``).
+
+    Returns:
+        ``(q_mean, q_cov, u)``: the joint's moments and the policy's
+        :class:`MomentMatch` of ``u^R_t``.
+    """
     u: MomentMatch = policy.moments_prepared(prepared, mean + ref_x, cov)
     cross_su = cov @ u.input_output
     q_mean = jnp.concatenate([mean, u.mean - ref_u])
     q_cov = jnp.block([[cov, cross_su], [cross_su.T, u.cov]])
+    return q_mean, q_cov, u
+
+
+def gp_at_features(gp: GPPosterior, angles, q_mean, q_cov) -> tuple[MomentMatch, jnp.ndarray]:
+    """Step 3: the GP's moments at the features of ``q ~ N(q_mean, q_cov)``.
+
+    Returns:
+        ``(h, V_q)``: the GP output's :class:`MomentMatch` (coefficient with
+        respect to the features) and the features' coefficient ``V_q`` with
+        respect to ``q``, so that ``Cov[q, h] ~= q_cov V_q h.input_output``
+        (:func:`~simpilco.engine.gaussian.chain`).
+    """
     gp_in = feature_moments(q_mean, symmetrise(q_cov), angles)
-    delta = gp_moments(gp, gp_in.mean, gp_in.cov)
-    cross_sd = (q_cov @ gp_in.input_output @ delta.input_output)[:D]
+    return gp_moments(gp, gp_in.mean, gp_in.cov), gp_in.input_output
+
+
+def _step(policy, angles, prepared, gp: GPPosterior, mean, cov, ref_x, ref_u):
+    D = mean.shape[0]
+    q_mean, q_cov, u = state_control_moments(policy, prepared, mean, cov, ref_x, ref_u)
+    delta, features_io = gp_at_features(gp, angles, q_mean, q_cov)
+    cross_sd = (q_cov @ features_io @ delta.input_output)[:D]
     new_mean = mean + delta.mean
     new_cov = symmetrise(cov + delta.cov + cross_sd + cross_sd.T)
     return new_mean, new_cov, u
@@ -128,11 +160,20 @@ def _needs_checkpoint(gp: GPPosterior, reference: Reference) -> bool:
     return pairs * n * n * horizon * 8 > _RESIDUAL_BUDGET_BYTES
 
 
-def _trajectory(policy, angles, params, gp, cost, init: Gaussian, reference: Reference):
+def scan_prediction(
+    policy, angles, params, gp, cost, init: Gaussian, reference: Reference, step=_step
+) -> Prediction:
+    """Steps 1-5 over the reference's horizon, for the one-step map ``step``.
+
+    ``step(policy, angles, prepared, gp, mean, cov, ref_x, ref_u)`` returns
+    the moments of ``s_{t+1}`` and the policy's :class:`MomentMatch` at
+    ``t``. The default is the GP step above; the residual model
+    (:mod:`simpilco.engine.residual`) passes its own and shares the scan,
+    the costs of ``x^R_t = s_t + x^A_t`` and the checkpointing.
+    """
     prepared = policy.prepare(params)
-    step = _step
     if _needs_checkpoint(gp, reference):
-        step = jax.checkpoint(_step, static_argnums=(0, 1))
+        step = jax.checkpoint(step, static_argnums=(0, 1))
 
     def body(carry, ref):
         mean, cov = carry
@@ -181,11 +222,11 @@ def predict_trajectory(
     Returns:
         :class:`Prediction` of the real state.
     """
-    return _trajectory(policy, angles, params, gp, cost, init, reference)
+    return scan_prediction(policy, angles, params, gp, cost, init, reference)
 
 
 def _return(policy, angles, params, gp, cost, init, reference):
-    return _trajectory(policy, angles, params, gp, cost, init, reference).costs[1:].sum()
+    return scan_prediction(policy, angles, params, gp, cost, init, reference).costs[1:].sum()
 
 
 @partial(jax.jit, static_argnames=("policy", "angles"))
@@ -210,7 +251,7 @@ def expected_return_grad_and_prediction(policy, params, gp, cost, init, referenc
     """
 
     def value(p):
-        prediction = _trajectory(policy, angles, p, gp, cost, init, reference)
+        prediction = scan_prediction(policy, angles, p, gp, cost, init, reference)
         return prediction.costs[1:].sum(), prediction
 
     return jax.value_and_grad(value, has_aux=True)(params)

@@ -1,0 +1,290 @@
+"""Residual dynamics: a simplified physics model plus a GP on what it gets wrong.
+
+The model of one control period is
+
+.. math::  x_{t+1} = f(x_t, u_t) + g(x_t, u_t),
+
+``f`` the simplified model's one-step map (any pure JAX function
+``f(x (D,), u (F,)) -> (D,)``; the engine knows nothing about which system
+it is) and ``g`` independent GPs, one per state coordinate, trained on the
+residuals ``x_{t+1} - f(x_t, u_t)`` of real data with inputs
+``dynamics_features(x_t, u_t)``.
+
+**One step.** From ``x_t ~ N(m, S)`` the policy's moments and
+``Cov[x_t, u_t] = S V_u`` give the joint ``z = [x_t, u_t] ~ N(m_z, S_z)``
+(``n = D + F``), exactly as in :mod:`simpilco.engine.propagation`
+(:func:`~simpilco.engine.propagation.state_control_moments`). Then:
+
+*Simplified model*, mean ``mu_f``, covariance ``Sigma_f`` and
+``C_zf = Cov[z, f]``, by one of two methods:
+
+(a) ``"linearise"``: ``f(z) ~= f(m_z) + A (z - m_z)``, ``A = df/dz (m_z)``
+    (``jax.jacfwd``):
+
+    .. math::  \\mu_f = f(m_z), \\quad \\Sigma_f = A S_z A^T, \\quad C_{zf} = S_z A^T.
+
+(b) ``"unscented"``: ``S_z = L L^T`` (Cholesky), ``c = sqrt(n + kappa)``,
+    ``kappa = max(3 - n, 0)``; ``2n + 1`` sigma points ``chi_0 = m_z``,
+    ``chi_{+-j} = m_z +- c L e_j`` with weights ``w_0 = kappa / (n + kappa)``,
+    ``w_{+-j} = 1 / (2 (n + kappa))``:
+
+    .. math::  \\mu_f = \\sum_i w_i f(\\chi_i), \\quad
+               \\Sigma_f = \\sum_i w_i (f(\\chi_i) - \\mu_f)(f(\\chi_i) - \\mu_f)^T, \\quad
+               C_{zf} = \\sum_i w_i (\\chi_i - m_z)(f(\\chi_i) - \\mu_f)^T.
+
+    ``n + kappa = 3`` matches the Gaussian's fourth moment along each axis
+    (Julier & Uhlmann); for ``n > 3`` it would make ``w_0`` negative and
+    ``Sigma_f`` possibly indefinite, so ``kappa`` is clipped at 0 (the
+    spherical cubature rule). ``1e-10`` times the mean variance is added to
+    the diagonal of ``S_z`` before factorising it.
+
+*GP*: the features ``phi(z)`` (angles as sin and cos) are moment-matched
+exactly, the GP at ``N(E[phi], Cov[phi])`` (:func:`~simpilco.engine.moment_matching.gp_moments`)
+gives ``mu_g``, ``Sigma_g`` and, chained through the augmentation
+(:func:`~simpilco.engine.gaussian.chain`), ``Cov[z, g] ~= S_z V`` with
+``V = V_{z phi} V_{phi g}`` (``n x D``).
+
+*Cross term* ``Cov[f, g]``: regress ``f`` on ``z``,
+``f(z) = mu_f + Abar (z - m_z) + e(z)`` with ``Abar = C_zf^T S_z^{-1}`` (so
+``Cov[z, e] = 0``), and neglect ``Cov[e, g]``:
+
+.. math::  C_{fg} = \\mathrm{Cov}[f, g] \\approx \\bar A\\, \\mathrm{Cov}[z, g]
+           = C_{zf}^T S_z^{-1} S_z V = C_{zf}^T V,
+
+no inverse needed. For (a), ``Abar = A`` and ``C_fg = A Cov[z, g]`` (``f``
+replaced by its linearisation); for (b), ``Abar`` is the sigma points'
+statistical linearisation of ``f``.
+
+*Combined* moments of ``x' = x_{t+1} = f + g``:
+
+.. math::
+
+    E[x'] &= \\mu_f + \\mu_g, \\\\
+    \\mathrm{Cov}[x'] &= \\Sigma_f + \\Sigma_g + C_{fg} + C_{fg}^T, \\\\
+    \\mathrm{Cov}[z, x'] &= C_{zf} + S_z V,
+
+and ``Cov[x_t, x_{t+1}]`` is the first ``D`` rows of ``Cov[z, x']``. For (a)
+these read ``Cov[x'] = A S_z A^T + Sigma_g + A Cov[z, g] + Cov[z, g]^T A^T``
+and ``Cov[x_t, x'] = (S_z A^T + Cov[z, g])_{x rows}``.
+
+**Accuracy.** For Gaussian ``z``, an affine ``f`` and GP inputs without
+angles every step is exact. Otherwise let ``S_z = eps^2 S_0`` and
+``r(z) = f(z) - f(m_z) - A (z - m_z)``, ``|r_i(z)| <= M_i ||z - m_z||^2 / 2``
+with ``M_i = sup ||d^2 f_i / dz^2||``. The linearisation's mean error is
+``E[r_i] = tr(H_i S_z) / 2 + O(eps^4)`` (bounded by ``M_i tr(S_z) / 2``)
+and, the odd moments of ``z - m_z`` vanishing, its covariance and
+cross-covariance errors are ``O(eps^4) = O(||S_z||^2)``; the unscented
+mean is exact for polynomials of degree 3, so its mean error is
+``O(eps^4)`` too (``tests/test_engine_residual.py`` measures both rates).
+Angles in the GP input add PILCO's approximation (non-Gaussian features
+matched as Gaussian), which vanishes with ``eps`` as well.
+
+**Over the horizon** the step replaces the GP step of
+:func:`~simpilco.engine.propagation.scan_prediction` (the real state is
+modelled directly: the zero reference); the expected return and its
+exact gradient by reverse-mode autodiff mirror
+:mod:`simpilco.engine.propagation`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from functools import partial
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from simpilco.engine.cost import SaturatingCost
+from simpilco.engine.gaussian import Gaussian, symmetrise
+from simpilco.engine.gp import GPPosterior
+from simpilco.engine.propagation import (
+    Prediction,
+    gp_at_features,
+    scan_prediction,
+    state_control_moments,
+    zero_reference,
+)
+
+__all__ = [
+    "METHODS",
+    "StepMoments",
+    "residual_moments",
+    "predict_trajectory_residual",
+    "expected_return_residual",
+    "expected_return_residual_and_grad",
+    "expected_return_residual_grad_and_prediction",
+]
+
+METHODS = ("linearise", "unscented")
+"""How the simplified model is moment-matched: linearisation or unscented transform."""
+
+_CHOLESKY_JITTER = 1e-10
+"""Diagonal added to ``S_z`` before its Cholesky factorisation, relative to the mean variance."""
+
+Simplified = Callable[[jnp.ndarray, jnp.ndarray], jnp.ndarray]
+"""``f(x (D,), u (F,)) -> x_next (D,)``: the simplified model's one control period."""
+
+
+class StepMoments(NamedTuple):
+    """Moments of ``y`` (``f``, or ``x_{t+1} = f + g``) for ``z = [x_t, u_t] ~ N(m_z, S_z)``.
+
+    Attributes:
+        mean: ``(D,)`` mean of ``y``.
+        cov: ``(D, D)`` covariance of ``y``.
+        cross: ``(n, D)`` cross-covariance ``Cov[z, y]`` (``n = D + F``).
+    """
+
+    mean: jnp.ndarray
+    cov: jnp.ndarray
+    cross: jnp.ndarray
+
+
+def _simplified_moments(
+    simplified: Simplified, z_mean, z_cov, state_dim: int, method: str
+) -> StepMoments:
+    """``mu_f``, ``Sigma_f`` and ``C_zf`` by method (a) or (b) of the module docstring."""
+
+    def f(z):
+        return simplified(z[:state_dim], z[state_dim:])
+
+    if method == "linearise":
+        A = jax.jacfwd(f)(z_mean)
+        cross = z_cov @ A.T
+        return StepMoments(f(z_mean), symmetrise(A @ cross), cross)
+    if method != "unscented":
+        raise ValueError(f"unknown method {method!r}; known methods: {', '.join(METHODS)}")
+    n = z_mean.shape[0]
+    kappa = max(3.0 - n, 0.0)
+    jitter = _CHOLESKY_JITTER * jnp.trace(z_cov) / n
+    L = jnp.linalg.cholesky(z_cov + jitter * jnp.eye(n, dtype=z_cov.dtype))
+    offsets = jnp.sqrt(n + kappa) * L.T  # row j: c L e_j
+    points = jnp.concatenate([z_mean[None], z_mean + offsets, z_mean - offsets])
+    weights = jnp.concatenate(
+        [jnp.full(1, kappa / (n + kappa)), jnp.full(2 * n, 0.5 / (n + kappa))]
+    ).astype(z_mean.dtype)
+    values = jax.vmap(f)(points)
+    mean = weights @ values
+    centred = values - mean
+    weighted = weights[:, None] * centred
+    return StepMoments(mean, symmetrise(centred.T @ weighted), (points - z_mean).T @ weighted)
+
+
+@partial(jax.jit, static_argnames=("simplified", "angles", "method"))
+def residual_moments(
+    simplified: Simplified,
+    gp: GPPosterior,
+    z_mean: jnp.ndarray,
+    z_cov: jnp.ndarray,
+    angles: tuple[int, ...] = (),
+    method: str = "linearise",
+) -> StepMoments:
+    """Moments of ``x_{t+1} = f(z) + g(z)`` for a Gaussian ``z = [x_t, u_t]``.
+
+    Args:
+        simplified: the simplified model ``f(x, u)`` (static, hashable).
+        gp: the residual GP on ``dynamics_features`` inputs, ``D`` outputs.
+        z_mean: ``(D + F,)`` mean of ``[x_t, u_t]``.
+        z_cov: ``(D + F, D + F)`` covariance.
+        angles: indices of the state's angle coordinates (static).
+        method: ``"linearise"`` or ``"unscented"`` (static).
+
+    Returns:
+        :class:`StepMoments` of ``x_{t+1}``, ``cross = Cov[z, x_{t+1}]`` (module docstring).
+    """
+    D = gp.beta.shape[0]
+    f = _simplified_moments(simplified, z_mean, z_cov, D, method)
+    g, features_io = gp_at_features(gp, angles, z_mean, z_cov)
+    V = features_io @ g.input_output
+    cross_fg = f.cross.T @ V
+    return StepMoments(
+        f.mean + g.mean,
+        symmetrise(f.cov + g.cov + cross_fg + cross_fg.T),
+        f.cross + z_cov @ V,
+    )
+
+
+def _step(policy, angles, prepared, gp, mean, cov, ref_x, ref_u, *, simplified, method):
+    """:func:`~simpilco.engine.propagation.scan_prediction`'s step for the residual model."""
+    z_mean, z_cov, u = state_control_moments(policy, prepared, mean, cov, ref_x, ref_u)
+    nxt = residual_moments(simplified, gp, z_mean, z_cov, angles, method)
+    return nxt.mean, nxt.cov, u
+
+
+def _trajectory(policy, simplified, horizon, angles, method, params, gp, cost, init):
+    reference = zero_reference(horizon, init.mean.shape[0], policy.control_dim)
+    step = partial(_step, simplified=simplified, method=method)
+    return scan_prediction(policy, angles, params, gp, cost, init, reference, step)
+
+
+_STATIC = ("policy", "simplified", "horizon", "angles", "method")
+
+
+@partial(jax.jit, static_argnames=_STATIC)
+def predict_trajectory_residual(
+    policy: Any,
+    params: Any,
+    gp: GPPosterior,
+    cost: SaturatingCost,
+    init: Gaussian,
+    simplified: Simplified,
+    horizon: int,
+    angles: tuple[int, ...] = (),
+    method: str = "linearise",
+) -> Prediction:
+    """Propagate ``init`` (the distribution of ``x_0``) ``horizon`` steps through ``f + g``.
+
+    Args:
+        policy: a static policy description (:class:`~simpilco.engine.policies.RBFPolicy`
+            or :class:`~simpilco.engine.policies.LinearPolicy`).
+        params: its parameters ``theta``.
+        gp: residual GP on ``dynamics_features`` inputs, ``D`` outputs
+            (``x_{t+1} - f(x_t, u_t)``).
+        cost: the saturating cost of the state.
+        init: Gaussian over ``x_0``.
+        simplified: the simplified model ``f(x, u)`` (static, hashable: a
+            module-level function or a bound method of a hashable object).
+        horizon: number of steps ``H`` (static).
+        angles: indices of angle coordinates of the state (static).
+        method: ``"linearise"`` or ``"unscented"`` (static).
+
+    Returns:
+        :class:`~simpilco.engine.propagation.Prediction` of the state.
+    """
+    return _trajectory(policy, simplified, horizon, angles, method, params, gp, cost, init)
+
+
+def _return(policy, simplified, horizon, angles, method, params, gp, cost, init):
+    prediction = _trajectory(policy, simplified, horizon, angles, method, params, gp, cost, init)
+    return prediction.costs[1:].sum()
+
+
+@partial(jax.jit, static_argnames=_STATIC)
+def expected_return_residual(
+    policy, params, gp, cost, init, simplified, horizon, angles=(), method="linearise"
+) -> jnp.ndarray:
+    """``J(theta) = sum_{t=1}^H E[c(x_t)]``; arguments as :func:`predict_trajectory_residual`."""
+    return _return(policy, simplified, horizon, angles, method, params, gp, cost, init)
+
+
+@partial(jax.jit, static_argnames=_STATIC)
+def expected_return_residual_and_grad(
+    policy, params, gp, cost, init, simplified, horizon, angles=(), method="linearise"
+):
+    """``(J, dJ/dtheta)`` with the gradient a pytree like ``params``."""
+    return jax.value_and_grad(_return, argnums=5)(
+        policy, simplified, horizon, angles, method, params, gp, cost, init
+    )
+
+
+@partial(jax.jit, static_argnames=_STATIC)
+def expected_return_residual_grad_and_prediction(
+    policy, params, gp, cost, init, simplified, horizon, angles=(), method="linearise"
+):
+    """``((J, prediction), dJ/dtheta)`` from one compiled function (for L-BFGS)."""
+
+    def value(p):
+        prediction = _trajectory(policy, simplified, horizon, angles, method, p, gp, cost, init)
+        return prediction.costs[1:].sum(), prediction
+
+    return jax.value_and_grad(value, has_aux=True)(params)

@@ -1,0 +1,335 @@
+"""The residual model ``x' = f(x, u) + g(x, u)``: one step against Monte Carlo and
+exact quadrature, the rates the linearisation and the unscented transform
+promise, the zero-GP limit, and exact gradients of J.
+
+The Monte Carlo statistics and their standard errors (SE) are those of
+``tests/test_engine_moments.py`` (its module docstring derives the
+``5 SE`` tolerance); the GP problems are those of
+``tests/test_engine_propagation.py``.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from jax.flatten_util import ravel_pytree
+from test_engine_moments import (
+    N_SAMPLES,
+    assert_mc_close,
+    mc_moments,
+    predict_chunked,
+    random_hyperparameters,
+    random_training_set,
+    sample_gaussian,
+)
+from test_engine_propagation import make_problem
+
+import simpilco  # noqa: F401  (float64)
+from simpilco.engine import (
+    Gaussian,
+    GPHyperparameters,
+    dynamics_features,
+    make_data,
+    posterior,
+)
+from simpilco.engine.residual import (
+    METHODS,
+    expected_return_residual,
+    expected_return_residual_and_grad,
+    predict_trajectory_residual,
+    residual_moments,
+)
+
+DT = 0.1
+
+
+def pendulum_step(x, u):
+    """A nonlinear simplified model: one leapfrog step of a rod pendulum, state (dphi, phi)."""
+
+    def acc(phi, dphi):
+        return 3.0 * (u[0] - 0.01 * dphi - 4.91 * jnp.sin(phi))
+
+    dphi, phi = x[0], x[1]
+    half = dphi + 0.5 * DT * acc(phi, dphi)
+    phi_next = phi + DT * half
+    return jnp.stack([half + 0.5 * DT * acc(phi_next, half), phi_next])
+
+
+_LINEAR_A = np.array([[0.9, -0.8], [0.1, 1.0]])
+_LINEAR_B = np.array([[0.3], [0.02]])
+
+
+def linear_step(x, u):
+    """An affine simplified model: every moment of ``f + g`` is then exact."""
+    return jnp.asarray(_LINEAR_A) @ x + jnp.asarray(_LINEAR_B) @ u + jnp.array([0.05, -0.1])
+
+
+def _f_of_z(step):
+    return jax.jit(jax.vmap(lambda z: step(z[:2], z[2:])))
+
+
+def random_gp(seed: int = 0):
+    """A GP on raw ``z = (dphi, phi, u)`` inputs (no angles) with 2 outputs of
+    amplitude ~1 and lengthscales ~1, so ``g`` and ``Cov[z, g]`` are not small."""
+    rng = np.random.default_rng(seed)
+    X, Y, scales = random_training_set(rng, 3, 2, 40)
+    return posterior(make_data(X, Y), random_hyperparameters(rng, scales, 2))
+
+
+Z_MEAN = np.array([1.0, 2.5, 0.5])
+Z_SHAPE = np.array([[1.0, 0.3, 0.2], [0.3, 1.0, 0.1], [0.2, 0.1, 1.0]])
+"""``S_z = eps^2 Z_SHAPE``: correlated, unit-scale."""
+
+
+def _step_truth(step, gp, z):
+    """Per-sample ``y = f(z) + m_g(z)`` and GP variance ``v(z)``: ``x' | z`` has mean
+    ``y`` and covariance ``diag(v)`` (law of total variance)."""
+    g_mean, g_var = predict_chunked(gp, z)
+    return np.asarray(_f_of_z(step)(jnp.asarray(z))) + g_mean, g_var
+
+
+# ----------------------------------------------------------------------------- exact cases
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_affine_model_matches_monte_carlo_within_standard_errors(method):
+    """Affine ``f``, Gaussian ``z`` with a wide covariance (std 0.5) and a GP without
+    angles: the linearisation, the sigma points, the GP's moment matching and
+    the cross term ``Cov[f, g] = A Cov[z, g]`` are all exact, so mean, covariance
+    and ``Cov[z, x']`` must match 2e5 samples within 5 SE."""
+    gp = random_gp(1)
+    cov = 0.25 * Z_SHAPE
+    out = residual_moments(linear_step, gp, jnp.asarray(Z_MEAN), jnp.asarray(cov), (), method)
+    z = sample_gaussian(np.random.default_rng(2), Z_MEAN, cov)
+    y, var = _step_truth(linear_step, gp, z)
+    stats = mc_moments(z, y, var)
+    assert_mc_close("mean", *stats["mean"], out.mean)
+    assert_mc_close("cov", *stats["cov"], out.cov)
+    assert_mc_close("Cov[z, x']", *stats["cross"], out.cross)
+
+
+# ----------------------------------------------------------------------------- nonlinear f
+
+
+def test_linearisation_within_its_taylor_bound_against_monte_carlo():
+    """Pendulum ``f``, ``S_z = 0.1^2 Z_SHAPE``, GP without angles (its part exact):
+    every error is the linearisation's. With ``r = f - f(m) - A (z - m)``,
+    ``|r_i| <= M_i ||z - m||^2 / 2`` (``M_i`` the largest Hessian norm of ``f_i``,
+    taken over the 2e5 samples) and ``E||z - m||^4 = tr(S)^2 + 2 tr(S^2)``:
+
+    * mean: ``|E[r_i]| <= M_i tr(S) / 2``;
+    * covariance: the error is ``Cov[l_i, r_j] + Cov[r_i, l_j] + Cov[r_i, r_j]``
+      with ``l = A (z - m) + g``, so by Cauchy-Schwarz it is at most
+      ``sd(l_i) s_j + s_i sd(l_j) + s_i s_j``, ``s_i = M_i sqrt(E||z - m||^4) / 2
+      >= sd(r_i)`` and ``sd(l_i) <= sqrt(predicted Cov_ii)``;
+    * ``Cov[z_k, x'_j]``: at most ``sqrt(S_kk) s_j``.
+
+    Tolerance: that bound plus 5 SE. The bound is tight enough to matter:
+    leaving out the cross term ``Cov[f, g]`` would exceed it.
+    """
+    gp = random_gp(0)
+    cov = 0.01 * Z_SHAPE
+    out = residual_moments(pendulum_step, gp, jnp.asarray(Z_MEAN), jnp.asarray(cov))
+    z = sample_gaussian(np.random.default_rng(3), Z_MEAN, cov)
+    y, var = _step_truth(pendulum_step, gp, z)
+    stats = mc_moments(z, y, var)
+
+    hessians = jax.jit(jax.vmap(jax.hessian(lambda q: pendulum_step(q[:2], q[2:]))))(z)
+    M = np.abs(np.linalg.eigvalsh(np.asarray(hessians))).max(axis=(0, 2))  # (D,)
+    trace = np.trace(cov)
+    s = 0.5 * M * np.sqrt(trace**2 + 2.0 * np.trace(cov @ cov))
+    sd_l = np.sqrt(np.diag(np.asarray(out.cov)))
+    bound_cov = np.outer(sd_l, s) + np.outer(s, sd_l) + np.outer(s, s)
+
+    def check(name, stat, predicted, bound):
+        estimate, se = stat
+        assert_mc_close(name, estimate, se + bound / 5.0, predicted)
+
+    check("mean", stats["mean"], out.mean, 0.5 * M * trace)
+    check("cov", stats["cov"], out.cov, bound_cov)
+    check("Cov[z, x']", stats["cross"], out.cross, np.outer(np.sqrt(np.diag(cov)), s))
+
+    f_only = residual_moments(pendulum_step, _tiny_gp(), jnp.asarray(Z_MEAN), jnp.asarray(cov))
+    A_cov_zg = np.asarray(out.cross - f_only.cross)  # Cov[z, g]; Cov[f, g] = A Cov[z, g]
+    A = np.asarray(jax.jacfwd(lambda q: pendulum_step(q[:2], q[2:]))(jnp.asarray(Z_MEAN)))
+    cross_fg = A @ A_cov_zg
+    without = np.asarray(out.cov) - cross_fg - cross_fg.T
+    excess = np.abs(stats["cov"][0] - without) - 5.0 * stats["cov"][1] - bound_cov
+    assert excess.max() > 0.0, "the bound cannot tell a missing Cov[f, g] apart"
+
+
+def _gauss_hermite(mean, cov, order: int = 20):
+    """Nodes and weights of the product Gauss-Hermite rule for ``N(mean, cov)``:
+    exact for polynomials of degree < 2 * order in each coordinate."""
+    x, w = np.polynomial.hermite_e.hermegauss(order)
+    n = mean.shape[0]
+    nodes = np.stack(np.meshgrid(*[x] * n, indexing="ij"), -1).reshape(-1, n)
+    weights = np.prod(np.stack(np.meshgrid(*[w / w.sum()] * n, indexing="ij"), -1), -1)
+    return mean + nodes @ np.linalg.cholesky(cov).T, weights.ravel()
+
+
+def _quadrature_errors(step, gp, method, eps):
+    """Norms of the errors of mean, covariance and ``Cov[z, x']`` against the
+    (to round-off) exact moments by Gauss-Hermite quadrature."""
+    cov = eps**2 * Z_SHAPE
+    out = residual_moments(step, gp, jnp.asarray(Z_MEAN), jnp.asarray(cov), (), method)
+    z, w = _gauss_hermite(Z_MEAN, cov)
+    y, var = _step_truth(step, gp, z)
+    mean = w @ y
+    centred = y - mean
+    true_cov = (w[:, None] * centred).T @ centred + np.diag(w @ var)
+    true_cross = (w[:, None] * (z - Z_MEAN)).T @ centred
+    return np.array(
+        [
+            np.linalg.norm(mean - np.asarray(out.mean)),
+            np.linalg.norm(true_cov - np.asarray(out.cov)),
+            np.linalg.norm(true_cross - np.asarray(out.cross)),
+        ]
+    )
+
+
+def test_errors_shrink_at_the_promised_rates():
+    """``S_z = eps^2 Z_SHAPE`` for eps = 0.1, 0.05, 0.025 against exact quadrature
+    (Monte Carlo noise would hide O(eps^4) errors). Halving eps must divide
+
+    * the linearisation's mean error by ~4 (``O(||S||)``, the ``tr(H S) / 2`` term)
+      and its covariance and cross-covariance errors by ~16 (``O(||S||^2)``);
+    * the unscented transform's mean, covariance and cross-covariance
+      errors by ~16 (degree-3 exactness), with a mean error far below the
+      linearisation's.
+
+    Measured ratios are 3.96-3.99 and 15.5-16.0; a missing or wrong term of
+    order ``||S||`` would give ~4 in place of 16.
+    """
+    gp = random_gp(0)
+    errors = {
+        m: [_quadrature_errors(pendulum_step, gp, m, e) for e in (0.1, 0.05, 0.025)]
+        for m in METHODS
+    }
+    for method, expected in (("linearise", [4.0, 16.0, 16.0]), ("unscented", [16.0, 16.0, 16.0])):
+        e = np.array(errors[method])
+        assert np.all(e > 0.0)
+        ratios = e[:-1] / e[1:]
+        np.testing.assert_allclose(ratios, np.tile(expected, (2, 1)), rtol=0.1, err_msg=method)
+    lin, ut = np.array(errors["linearise"]), np.array(errors["unscented"])
+    assert np.all(ut[:, 0] < 0.01 * lin[:, 0])
+
+
+# ----------------------------------------------------------------------------- with a policy
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_step_with_policy_and_angles_close_to_monte_carlo(method):
+    """The learner's configuration: RBF policy, angle features for the GP, pendulum ``f``.
+
+    The joint ``z = [x, u]`` is moment-matched (non-Gaussian ``u``, PILCO's
+    chained cross-covariances) and the GP sees sin/cos features matched as
+    Gaussians; all of this vanishes with the input spread s, whereas a wrong
+    composition leaves an O(1) error. Same draws at s = 0.2 and 0.05 (2e5
+    samples): at s = 0.05 every entry of E[x'] and Cov[x'] is within 10% of
+    the relevant standard deviations plus 5 SE, and the worst relative error
+    at least halves from s = 0.2 to 0.05 (up to 5 SE).
+    """
+    p = make_problem("pendulum")
+    eps = np.random.default_rng(11).standard_normal((N_SAMPLES, p.D))
+    act = jax.jit(jax.vmap(p.policy, in_axes=(None, 0)))
+    errors = []
+    for spread in (0.2, 0.05):
+        init = Gaussian(p.init.mean, jnp.asarray(spread**2 * np.eye(p.D)))
+        pred = predict_trajectory_residual(
+            p.policy, p.params, p.gp, p.cost, init, pendulum_step, 1, p.angles, method
+        )
+        x0 = np.asarray(p.init.mean) + spread * eps
+        u = np.asarray(act(p.params, jnp.asarray(x0)))
+        g_mean, g_var = predict_chunked(p.gp, np.asarray(dynamics_features(x0, u, p.angles)))
+        x1 = np.asarray(_f_of_z(pendulum_step)(jnp.asarray(np.hstack([x0, u])))) + g_mean
+        stats = mc_moments(x0, x1, g_var)
+        std = x1.std(0)  # spread driven by the input, model variance left out
+        scale = {"mean": std, "cov": np.outer(std, std)}
+        err = max(
+            (np.abs(stats[k][0] - np.asarray(v)) / scale[k]).max()
+            for k, v in (("mean", pred.means[1]), ("cov", pred.covs[1]))
+        )
+        se = max((stats[k][1] / scale[k]).max() for k in scale)
+        errors.append((err, se))
+    (err_big, _), (err_small, se) = errors
+    assert err_small <= 0.1 + 5.0 * se, (err_small, se)
+    assert err_small <= 0.5 * err_big + 5.0 * se, (err_big, err_small, se)
+
+
+def _tiny_gp(n_inputs: int = 3):
+    """A GP with 2 outputs whose prediction is ~0 (signal std 1e-6, zero targets)."""
+    X = np.random.default_rng(5).standard_normal((10, n_inputs))
+    hyper = GPHyperparameters(
+        jnp.zeros((2, n_inputs)), jnp.log(jnp.full(2, 1e-6)), jnp.log(jnp.full(2, 0.01))
+    )
+    return posterior(make_data(X, np.zeros((10, 2))), hyper)
+
+
+def test_zero_gp_reduces_to_linearised_simplified_model():
+    """With a GP that predicts ~0 the prediction over H = 6 steps is the plain
+    linearised propagation of ``f`` (written out here independently):
+    ``m' = f(m_z)``, ``S' = A S_z A^T``, ``z = [x, u]`` from the policy's moments."""
+    p = make_problem("pendulum", "linear")
+    gp = _tiny_gp(4)  # features (dphi, u, sin phi, cos phi)
+    H = 6
+    pred = predict_trajectory_residual(
+        p.policy, p.params, gp, p.cost, p.init, pendulum_step, H, p.angles
+    )
+    mean, cov = np.asarray(p.init.mean), np.asarray(p.init.cov)
+    f = jax.jit(lambda z: pendulum_step(z[:2], z[2:]))
+    jac = jax.jit(jax.jacfwd(lambda z: pendulum_step(z[:2], z[2:])))
+    moments = jax.jit(p.policy.moments)
+    for t in range(H):
+        u = moments(p.params, jnp.asarray(mean), jnp.asarray(cov))
+        c = cov @ np.asarray(u.input_output)
+        z_mean = np.concatenate([mean, np.asarray(u.mean)])
+        z_cov = np.block([[cov, c], [c.T, np.asarray(u.cov)]])
+        A = np.asarray(jac(jnp.asarray(z_mean)))
+        mean, cov = np.asarray(f(jnp.asarray(z_mean))), A @ z_cov @ A.T
+        np.testing.assert_allclose(np.asarray(pred.means[t + 1]), mean, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(np.asarray(pred.covs[t + 1]), cov, rtol=1e-6, atol=1e-10)
+        np.testing.assert_allclose(np.asarray(pred.control_means[t]), np.asarray(u.mean), rtol=1e-9)
+
+
+# ----------------------------------------------------------------------------- gradients
+
+GRAD_HORIZON = 10
+GRAD_CASES = [("linearise", "rbf"), ("unscented", "linear")]
+
+
+@pytest.mark.parametrize("method,policy_kind", GRAD_CASES)
+def test_gradient_matches_central_differences(method, policy_kind):
+    """dJ/dtheta by autodiff through f's Jacobian (or sigma points), the GP and the
+    policy vs central differences on 8 random coordinates; step and
+    tolerance as in ``tests/test_engine_propagation.py`` (relative 1e-5).
+    (Each compilation of the gradient costs ~10 s, hence two cases.)"""
+    p = make_problem("pendulum", policy_kind)
+    args = (p.gp, p.cost, p.init, pendulum_step, GRAD_HORIZON, p.angles, method)
+    value_and_grad = partial(expected_return_residual_and_grad, p.policy)
+    J, grad = value_and_grad(p.params, *args)
+    if policy_kind == "linear":
+        J_plain = expected_return_residual(p.policy, p.params, *args)
+        np.testing.assert_allclose(float(J), float(J_plain), rtol=1e-12)
+    assert 0.0 < float(J) < GRAD_HORIZON
+
+    flat, unravel = ravel_pytree(p.params)
+    g = np.asarray(ravel_pytree(grad)[0])
+    flat = np.asarray(flat)
+    assert np.all(np.isfinite(g)) and np.max(np.abs(g)) > 1e-3
+    idx = np.random.default_rng(GRAD_CASES.index((method, policy_kind))).choice(
+        flat.size, size=min(8, flat.size), replace=False
+    )
+    floor = 1e-8 * (1.0 + np.max(np.abs(g)))
+    for i in idx:
+        h = 1e-5 * max(1.0, abs(flat[i]))
+        e = np.zeros_like(flat)
+        e[i] = h
+        jp = float(value_and_grad(unravel(jnp.asarray(flat + e)), *args)[0])
+        jm = float(value_and_grad(unravel(jnp.asarray(flat - e)), *args)[0])
+        fd = (jp - jm) / (2.0 * h)
+        assert abs(fd - g[i]) <= 1e-5 * abs(g[i]) + floor, (i, fd, g[i])
