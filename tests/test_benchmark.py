@@ -282,6 +282,25 @@ def test_wall_budget_stops_a_run_and_counts_every_session(tmp_path, fake):
     assert run_benchmark(lower, echo=lambda _: None)[0].state == "skipped"
 
 
+def test_progress_shows_each_change_of_a_running_run_and_ignores_stale_records(tmp_path):
+    settings = BenchmarkSettings.resolve("quick", learners="pilco", out=tmp_path / "b")
+    (spec,) = settings.runs()
+    lines = []
+    progress = runner_module._Progress(total=1, done=0, echo=lines.append)
+    status = {"state": "running", "session_started": progress.session - 60}
+    runner_module._write_json(spec.status_path, status)
+    progress.poll([spec])
+    assert lines == []  # left "running" by an earlier, killed session
+    runner_module._write_json(spec.status_path, {**status, "session_started": progress.session})
+    progress.poll([spec])
+    assert lines[-1].endswith("pilco pendulum-spring/k100 seed 0: started")
+    fake_run(Path(spec.path), "pilco", spec.system, 0, to_success=None, rollouts=1, max_rollouts=3)
+    progress.poll([spec])
+    progress.poll([spec])
+    assert len(lines) == 2 and "1/3 rollouts, last realised cost 30.00" in lines[-1]
+    assert lines[-1].startswith("[0/1 done, ")
+
+
 def test_a_failing_run_is_reported_and_the_suite_goes_on(tmp_path, monkeypatch, capsys):
     def broken(*args, **kwargs):
         raise RuntimeError("GP exploded")

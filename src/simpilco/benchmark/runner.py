@@ -319,6 +319,7 @@ def execute(spec: RunSpec) -> RunOutcome:
         return spent + time.perf_counter() - started
 
     def should_stop() -> bool:
+        record("running")  # keeps the seconds spent on disk should this process be killed
         return elapsed() >= spec.wall_budget
 
     def record(run_state: str, message: str = "") -> None:
@@ -470,7 +471,7 @@ class _Progress:
     def poll(self, running: Iterable[RunSpec]) -> None:
         for spec in running:
             status = load_status(spec)
-            if status.get("state") != "running" or status["session_started"] < self.session:
+            if status.get("state") != "running" or status.get("session_started", 0) < self.session:
                 continue  # queued, or left "running" by an earlier session that was killed
             state = _observe(spec)
             if self.seen.get(spec.path) != state:

@@ -17,7 +17,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from simpilco.errors import ConfigError
-from simpilco.learners.config import LEARNERS
 
 __all__ = [
     "SUITES",
@@ -87,12 +86,14 @@ class Suite:
         name: the suite's name (``--suite``).
         systems: the configurations, each a named system.
         description: one line for the report.
-        learners: learners run by default.
+        learners: learners run by default (any of
+            :data:`~simpilco.learners.config.LEARNERS` can be asked for).
         seeds: seeds per configuration and learner by default.
         max_rollouts_pendulum: real-rollout budget of a pendulum run.
         max_rollouts_cartpole: real-rollout budget of a cart-pole run.
         wall_budget: per-run wall-clock budget (s); the run stops at the
-            first iteration boundary past it.
+            first iteration boundary past it. The default, 2 h, is above the
+            longest time in the thesis' tables (PILCO, cart-pole k = 120: 6816 s).
         options: further :class:`~simpilco.learners.config.LearnerConfig`
             fields for every run of the suite.
     """
@@ -100,11 +101,11 @@ class Suite:
     name: str
     systems: tuple[str, ...]
     description: str
-    learners: tuple[str, ...] = LEARNERS
+    learners: tuple[str, ...] = ("pilco", "difference")
     seeds: int = 5
     max_rollouts_pendulum: int = 15
     max_rollouts_cartpole: int = 25
-    wall_budget: float = 4 * 3600.0
+    wall_budget: float = 7200.0
     options: dict[str, Any] = field(default_factory=dict)
 
 
@@ -118,7 +119,7 @@ SUITES: dict[str, Suite] = {
         "quick",
         ("pendulum-spring/k100",),
         "pipeline check: one configuration, one seed, 3 rollouts, 30 policy iterations, "
-        "one confirmation rollout after the first success (its numbers are not a benchmark)",
+        "one confirmation rollout after the first success",
         seeds=1,
         max_rollouts_pendulum=3,
         max_rollouts_cartpole=3,
