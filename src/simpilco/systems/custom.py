@@ -574,7 +574,10 @@ def _load_module(target: str, spec: str) -> tuple[Any, str]:
     if target.endswith(".py") or "/" in target or "\\" in target:
         path = Path(target).expanduser().resolve()
         if not path.is_file():
-            raise ConfigError(f"system file {target} not found (from --system {spec!r})")
+            raise ConfigError(
+                f"system file {target} not found (from --system {spec!r}; a relative path is "
+                f"relative to the working directory, here {Path.cwd()})"
+            )
         module_name = f"simpilco_user_{path.stem}_{abs(hash(str(path))):x}"
         if module_name in sys.modules:
             return sys.modules[module_name], str(path)
