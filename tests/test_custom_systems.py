@@ -158,6 +158,10 @@ def _python_if(x, u):
         ({"u_max": -1}, "u_max .* must be finite and > 0"),
         ({"init_mean": [[0.0, 1.0]]}, "init_mean must have shape one-dimensional"),
         ({"init_std": (0.1, -1.0)}, "init_std must be >= 0"),
+        (
+            {"init_std": (0.1, 0.1, 0.1)},
+            "init_std must be >= 0 and finite \\(a number or \\(2,\\)\\)",
+        ),
         ({"angle_indices": (2,)}, "angle_indices must be distinct integers in \\[0, 2\\)"),
         ({"state_names": ("a",)}, "state_names must have 2 entries"),
         ({"cost": _tip(3)}, "cost.tip_matrix must have shape \\(P, 2\\)"),
@@ -171,6 +175,7 @@ def _python_if(x, u):
         ({"rollout": 3}, "rollout must be a callable"),
         ({"success": 0.1}, "success must be a SuccessSpec or a callable"),
         ({"state_limits": (1.0, 0.0)}, "state_limits must be > 0"),
+        ({"state_limits": (1.0, 2.0, 3.0)}, "state_limits must be > 0"),
     ],
 )
 def test_validation_names_the_field(changes, message):

@@ -247,7 +247,7 @@ class UserSystem:
     def _validate(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise ConfigError(f"name must be a non-empty string, got {self.name!r}")
-        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
+        set_ = self._set
         set_("dt", _real("dt (control period, s)", self.dt, gt=0.0))
         set_("horizon", _positive_int("horizon (control periods per rollout)", self.horizon))
         set_("u_max", _real("u_max (control limit)", self.u_max, gt=0.0))
@@ -259,9 +259,14 @@ class UserSystem:
             raise ConfigError("init_mean must have at least one coordinate")
         mean.setflags(write=False)
         set_("init_mean", mean)
-        std = np.broadcast_to(np.array(self.init_std, dtype=float), (D,)).copy()
+        try:
+            std = np.broadcast_to(np.array(self.init_std, dtype=float), (D,)).copy()
+        except (TypeError, ValueError):
+            std = np.array([np.nan])
         if not (np.all(np.isfinite(std)) and np.all(std >= 0)):
-            raise ConfigError(f"init_std must be >= 0 and finite (a number or ({D},)), got {std}")
+            raise ConfigError(
+                f"init_std must be >= 0 and finite (a number or ({D},)), got {self.init_std!r}"
+            )
         set_("init_std", std)
         angles = tuple(self.angle_indices)
         if len(set(angles)) != len(angles) or not all(
@@ -284,6 +289,9 @@ class UserSystem:
         if not callable(self.rollout):
             raise ConfigError("rollout must be a callable (policy, seed[, x0]) -> Rollout")
         self._validate_dynamics(D, F)
+
+    def _set(self, name: str, value: Any) -> None:
+        object.__setattr__(self, name, value)  # frozen: normalise the fields once, here
 
     @staticmethod
     def _names(label: str, names, n: int, prefix: str) -> tuple[str, ...]:
@@ -411,7 +419,7 @@ class UserSystem:
 
     def is_success(self, rollout: Rollout) -> bool:
         """The success test on the observed states (see :attr:`success`)."""
-        if callable(self.success) and not isinstance(self.success, SuccessSpec):
+        if not isinstance(self.success, SuccessSpec):
             return bool(self.success(rollout))
         spec = self.success
         times = rollout.times
@@ -483,7 +491,10 @@ class UserSystem:
 
 
 def _positive_limits(value, D: int) -> np.ndarray:
-    arr = np.broadcast_to(np.array(value, dtype=float), (D,)).copy()
+    try:
+        arr = np.broadcast_to(np.array(value, dtype=float), (D,)).copy()
+    except (TypeError, ValueError):
+        arr = np.array([np.nan])
     if np.any(np.isnan(arr)) or np.any(arr <= 0):
         raise ConfigError(f"state_limits must be > 0 (inf: unbounded), got {value!r}")
     return arr
