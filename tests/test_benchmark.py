@@ -398,7 +398,7 @@ def test_report_tables_targets_csv_and_figures(tmp_path):
         assert path.is_file() and path.stat().st_size > 0
         assert path.suffix != ".png" or path.read_bytes()[:4] == b"\x89PNG"
     assert "(figures/pendulum-spring-k100_pilco_seed1.png)" in report
-    assert "real rollout (initial policy: no GP prediction before it)" not in report
+    assert "no GP prediction before it" not in report
 
     # every CLI way of writing the report gives the same
     assert main(["benchmark-report", str(out)]) == 0

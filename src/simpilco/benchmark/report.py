@@ -494,7 +494,8 @@ def _representative_section(
     if kind == "policy":
         shown = "real rollout against the GP's predicted mean and 2σ band"
     else:
-        shown = f"real rollout ({kind} policy: no GP prediction before it)"
+        policy = {"initial": "the CMA-ES policy found on the simplified model"}.get(kind, kind)
+        shown = f"real rollout of {policy} (no GP prediction before it)"
     if learner == "difference":
         shown += "; dashed: the simplified-model reference"
     return [
