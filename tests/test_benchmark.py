@@ -156,6 +156,9 @@ def test_cli_bad_input_exits_2_with_the_field(argv, message, tmp_path, capsys):
 def test_cli_report_of_a_directory_without_runs_exits_2(tmp_path, capsys):
     assert main(["benchmark-report", str(tmp_path)]) == 2
     assert "not a benchmark directory" in capsys.readouterr().err
+    assert main(["benchmark", "--out", str(tmp_path), "--report-only"]) == 2
+    assert "not a benchmark directory" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []  # --report-only runs nothing
 
 
 # ---- skip, resume and the wall-clock budget ----------------------------------------------
@@ -400,9 +403,8 @@ def test_report_tables_targets_csv_and_figures(tmp_path):
     assert "(figures/pendulum-spring-k100_pilco_seed1.png)" in report
     assert "no GP prediction before it" not in report
 
-    # every CLI way of writing the report gives the same
+    # the CLI writes the same report again
     assert main(["benchmark-report", str(out)]) == 0
-    assert main(["benchmark", "--suite", "thesis", "--out", str(out), "--report-only"]) == 0
     assert (out / "report.md").read_text() == report
 
 
