@@ -35,8 +35,12 @@ residuals ``x_{t+1} - f(x_t, u_t)`` of real data with inputs
     ``n + kappa = 3`` matches the Gaussian's fourth moment along each axis
     (Julier & Uhlmann); for ``n > 3`` it would make ``w_0`` negative and
     ``Sigma_f`` possibly indefinite, so ``kappa`` is clipped at 0 (the
-    spherical cubature rule). ``1e-10`` times the mean variance is added to
-    the diagonal of ``S_z`` before factorising it.
+    spherical cubature rule). ``S_z`` is assembled from moment-matched
+    pieces and can be slightly indefinite (the policy's variance is
+    ``E[u^2] - E[u]^2``, which cancels when the spread is small), so ``L``
+    factorises the correlation matrix ``R = D^{-1/2} S_z D^{-1/2}`` shifted
+    by its most negative eigenvalue (``R + (max(0, -lambda_min) + 1e-10) I``,
+    the shift held constant for differentiation).
 
 *GP*: the features ``phi(z)`` (angles as sin and cos) are moment-matched
 exactly, the GP at ``N(E[phi], Cov[phi])`` (:func:`~simpilco.engine.moment_matching.gp_moments`)
@@ -120,7 +124,7 @@ METHODS = ("linearise", "unscented")
 """How the simplified model is moment-matched: linearisation or unscented transform."""
 
 _CHOLESKY_JITTER = 1e-10
-"""Diagonal added to ``S_z`` before its Cholesky factorisation, relative to the mean variance."""
+"""Least shift of the correlation matrix of ``S_z`` before its Cholesky factorisation."""
 
 Simplified = Callable[[jnp.ndarray, jnp.ndarray], jnp.ndarray]
 """``f(x (D,), u (F,)) -> x_next (D,)``: the simplified model's one control period."""
@@ -156,8 +160,7 @@ def _simplified_moments(
         raise ValueError(f"unknown method {method!r}; known methods: {', '.join(METHODS)}")
     n = z_mean.shape[0]
     kappa = max(3.0 - n, 0.0)
-    jitter = _CHOLESKY_JITTER * jnp.trace(z_cov) / n
-    L = jnp.linalg.cholesky(z_cov + jitter * jnp.eye(n, dtype=z_cov.dtype))
+    L = _square_root(z_cov)
     offsets = jnp.sqrt(n + kappa) * L.T  # row j: c L e_j
     points = jnp.concatenate([z_mean[None], z_mean + offsets, z_mean - offsets])
     weights = jnp.concatenate(
@@ -168,6 +171,17 @@ def _simplified_moments(
     centred = values - mean
     weighted = weights[:, None] * centred
     return StepMoments(mean, symmetrise(centred.T @ weighted), (points - z_mean).T @ weighted)
+
+
+def _square_root(cov: jnp.ndarray) -> jnp.ndarray:
+    """``L`` with ``L L^T = cov`` up to the shift of the module docstring, method (b)."""
+    scale = jnp.sqrt(jnp.diag(cov) + jnp.finfo(cov.dtype).tiny)
+    corr = cov / (scale[:, None] * scale[None, :])
+    lowest = jax.lax.stop_gradient(jnp.linalg.eigvalsh(corr)[0])
+    shift = jnp.maximum(-lowest, 0.0) + _CHOLESKY_JITTER
+    return scale[:, None] * jnp.linalg.cholesky(
+        corr + shift * jnp.eye(cov.shape[0], dtype=cov.dtype)
+    )
 
 
 @partial(jax.jit, static_argnames=("simplified", "angles", "method"))
