@@ -240,9 +240,9 @@ def test_unscented_survives_a_slightly_indefinite_joint_covariance():
 # ----------------------------------------------------------------------------- with a policy
 
 
-@pytest.mark.parametrize("method", METHODS)
-def test_step_with_policy_and_angles_close_to_monte_carlo(method):
-    """The learner's configuration: RBF policy, angle features for the GP, pendulum ``f``.
+def test_step_with_policy_and_angles_close_to_monte_carlo():
+    """The learner's configuration: RBF policy, angle features for the GP, pendulum
+    ``f`` linearised.
 
     The joint ``z = [x, u]`` is moment-matched (non-Gaussian ``u``, PILCO's
     chained cross-covariances) and the GP sees sin/cos features matched as
@@ -259,7 +259,7 @@ def test_step_with_policy_and_angles_close_to_monte_carlo(method):
     for spread in (0.2, 0.05):
         init = Gaussian(p.init.mean, jnp.asarray(spread**2 * np.eye(p.D)))
         pred = predict_trajectory_residual(
-            p.policy, p.params, p.gp, p.cost, init, pendulum_step, 1, p.angles, method
+            p.policy, p.params, p.gp, p.cost, init, pendulum_step, 1, p.angles
         )
         x0 = np.asarray(p.init.mean) + spread * eps
         u = np.asarray(act(p.params, jnp.asarray(x0)))

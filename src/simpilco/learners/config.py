@@ -10,8 +10,9 @@ from simpilco.errors import ConfigError
 
 __all__ = ["LEARNERS", "LearnerConfig"]
 
-LEARNERS = ("pilco", "difference")
-"""Learners available: standard PILCO and the thesis' difference method."""
+LEARNERS = ("pilco", "difference", "residual")
+"""Learners available: standard PILCO, the thesis' difference method, and the
+residual model (simplified model plus a GP on its one-step errors)."""
 
 
 @dataclass(frozen=True)
@@ -19,7 +20,7 @@ class LearnerConfig:
     """Everything that defines a learning run (with the seed, it fixes the result).
 
     Attributes:
-        learner: ``"pilco"`` or ``"difference"``.
+        learner: ``"pilco"``, ``"difference"`` or ``"residual"``.
         system: a named system (``simpilco systems`` lists them).
         system_overrides: fields of the system's configuration to replace.
         seed: seeds every random choice of the run.
@@ -35,10 +36,10 @@ class LearnerConfig:
             search stalls (>= 0).
         gp_restarts: random restarts of the GP hyperparameter training (>= 0).
         gp_iterations: L-BFGS iterations per GP hyperparameter start (>= 1).
-        cma_sigma: initial CMA-ES step size (> 0), ``difference`` only.
+        cma_sigma: initial CMA-ES step size (> 0), ``difference`` and ``residual``.
         cma_popsize: CMA-ES population (40); 0 uses pycma's default ``4 + 3 ln n``.
         cma_generations: most CMA-ES generations, over all runs (>= 1).
-        cma_anchor: ``difference`` on a system with a ``goal_state``: fit half
+        cma_anchor: ``difference`` and ``residual`` on a system with a ``goal_state``: fit half
             the policy's centres to the goal LQR and search only the rest
             (:mod:`simpilco.learners.initial_policy`); ``False``: plain CMA-ES
             on every policy parameter, as in the thesis.

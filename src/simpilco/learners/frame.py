@@ -19,7 +19,13 @@ from dataclasses import dataclass
 import jax.numpy as jnp
 import numpy as np
 
-from simpilco.engine import Gaussian, Reference, dynamics_features, zero_reference
+from simpilco.engine import (
+    Gaussian,
+    Reference,
+    dynamics_features,
+    expected_return_grad_and_prediction,
+    zero_reference,
+)
 
 __all__ = ["ModelFrame"]
 
@@ -60,3 +66,9 @@ class ModelFrame:
             inputs.append(np.asarray(dynamics_features(s[:-1], u, tuple(angles))))
             targets.append(s[1:] - s[:-1])
         return np.concatenate(inputs), np.concatenate(targets)
+
+    def return_grad_and_prediction(self, policy, params, gp, cost, angles):
+        """``((J, prediction), dJ/dtheta)`` of ``policy`` on the GP ``gp`` in this frame."""
+        return expected_return_grad_and_prediction(
+            policy, params, gp, cost, self.init, self.reference, tuple(angles)
+        )

@@ -1,4 +1,4 @@
-"""The learning loop shared by ``pilco`` and ``difference``.
+"""The learning loop shared by ``pilco``, ``difference`` and ``residual``.
 
 ``pilco`` (Deisenroth & Rasmussen 2011): ``initial_rollouts`` rollouts with
 random controls, then repeat: fit the GP to all data, optimise the RBF
@@ -11,6 +11,11 @@ jitted, vmapped call); its simplified-model trajectory is the fixed
 reference ``(x^A, u^A)``; ``pi_initial`` runs on the real system; then the
 same loop as ``pilco`` with the GP on difference data
 (:class:`~simpilco.learners.frame.ModelFrame`).
+
+``residual`` (beyond the thesis): the same ``pi_initial``, then the same
+loop with the GP on the residuals of the real data against the simplified
+model's one-step prediction, and ``J`` from the simplified model plus that
+GP (:class:`~simpilco.learners.residual.ResidualFrame`).
 
 Every real rollout is written to the run directory before anything else
 happens with it. Each random choice is seeded from ``(seed, rollout
@@ -35,7 +40,6 @@ from simpilco.engine import (
     RBFParams,
     RBFPolicy,
     SaturatingCost,
-    expected_return_grad_and_prediction,
     fit_gp,
     noise_variance,
 )
@@ -44,6 +48,7 @@ from simpilco.learners.frame import ModelFrame
 from simpilco.learners.initial_policy import anchored_cma, plain_cma
 from simpilco.learners.optimisers import lbfgs
 from simpilco.learners.progress import Reporter
+from simpilco.learners.residual import ResidualFrame
 from simpilco.learners.rundir import RolloutRecord, RunDirectory
 from simpilco.systems import System
 
@@ -173,7 +178,7 @@ class _Learner:
         first = next((m["rollout"] for m in metrics if m["success"]), None)
         return first is not None and len(metrics) >= first + 1 + self.config.confirm_rollouts
 
-    def _iteration(self, records, frame: ModelFrame, params):
+    def _iteration(self, records, frame: ModelFrame | ResidualFrame, params):
         index = len(records)
         started = time.perf_counter()
         usable = [(r.states, r.controls) for r in records if not r.failed]
@@ -197,14 +202,8 @@ class _Learner:
         best = {}
 
         def value_and_grad(flat):
-            (J, prediction), g = expected_return_grad_and_prediction(
-                self.policy,
-                self._unravel(jnp.asarray(flat)),
-                gp.posterior,
-                self.cost,
-                frame.init,
-                frame.reference,
-                self.angles,
+            (J, prediction), g = frame.return_grad_and_prediction(
+                self.policy, self._unravel(jnp.asarray(flat)), gp.posterior, self.cost, self.angles
             )
             J = float(J)
             if np.isfinite(J) and J < best.get("J", np.inf):
@@ -263,7 +262,7 @@ class _Learner:
         return params, record, line
 
     # ---- pieces -----------------------------------------------------------------------
-    def _frame_and_initial_policy(self) -> tuple[ModelFrame, RBFParams]:
+    def _frame_and_initial_policy(self) -> tuple[ModelFrame | ResidualFrame, RBFParams]:
         system = self.system
         if self.config.learner == "pilco":
             frame = ModelFrame.real_state(
@@ -275,9 +274,12 @@ class _Learner:
         if stored is None:
             stored = self._cma_initial_policy()
             self.run.save_arrays("reference.npz", stored)
-        frame = ModelFrame.difference(
-            stored["states"], stored["controls"], system.init_mean, system.init_cov
-        )
+        if self.config.learner == "residual":
+            frame = ResidualFrame.for_system(system)
+        else:
+            frame = ModelFrame.difference(
+                stored["states"], stored["controls"], system.init_mean, system.init_cov
+            )
         return frame, self._unravel(jnp.asarray(stored["theta"]))
 
     def _cma_initial_policy(self) -> dict[str, np.ndarray]:

@@ -1,0 +1,100 @@
+"""The ``residual`` learner's model: the simplified model plus a GP on its one-step errors.
+
+The dynamics model is ``x_{t+1} = f(x_t, u_t) + g(x_t, u_t)`` with ``f`` the
+system's :meth:`~simpilco.systems.System.simplified_step` and ``g`` the GP,
+trained on every real transition (DESIGN.md, learner 3):
+
+.. math::  \\text{inputs } \\phi(x_t, u_t) = \\text{dynamics\\_features}(x_t, u_t),
+           \\qquad \\text{targets } r_t = x_{t+1} - f(x_t, u_t).
+
+Unlike the ``difference`` learner's GP, ``g`` is a function of the absolute
+state and control, so the correction is not tied to one reference
+trajectory. The policy is evaluated by
+:func:`~simpilco.engine.residual.expected_return_residual_grad_and_prediction`
+(``f`` linearised about the mean, or an unscented transform). The first
+policy is the ``difference`` learner's CMA-ES policy on the simplified
+model; afterwards the loop is ``pilco``'s.
+
+:class:`ResidualFrame` offers the two methods the loop calls on a
+:class:`~simpilco.learners.frame.ModelFrame`: ``training_data`` and
+``return_grad_and_prediction``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from functools import cache
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from simpilco.engine import Gaussian, dynamics_features
+from simpilco.engine.residual import expected_return_residual_grad_and_prediction
+
+__all__ = ["ResidualFrame"]
+
+
+@cache
+def _batched_step(simplified_step):
+    """``f`` jitted over a batch of ``(states (N, D), controls (N, F))``."""
+    return jax.jit(jax.vmap(simplified_step))
+
+
+@dataclass(frozen=True)
+class ResidualFrame:
+    """The residual model of a system: its simplified step, horizon and ``x_0 ~ N(mu_0, S_0)``.
+
+    Attributes:
+        simplified_step: the simplified model ``f(x (D,), u (F,))`` (pure JAX, hashable).
+        horizon: steps ``H`` of a rollout.
+        init: the initial-state distribution.
+        method: how ``f`` is moment-matched: ``"linearise"`` or ``"unscented"``.
+    """
+
+    simplified_step: Callable[[jax.Array, jax.Array], jax.Array]
+    horizon: int
+    init: Gaussian
+    method: str = "linearise"
+
+    @classmethod
+    def for_system(cls, system, method: str = "linearise") -> ResidualFrame:
+        """The frame of a :class:`~simpilco.systems.System` (or any object with the same API)."""
+        init = Gaussian(
+            jnp.asarray(system.init_mean, dtype=float), jnp.asarray(system.init_cov, dtype=float)
+        )
+        return cls(system.simplified_step, int(system.horizon), init, method)
+
+    def training_data(
+        self, trajectories: Sequence[tuple[np.ndarray, np.ndarray]], angles: Sequence[int]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """GP inputs ``phi(x_t, u_t)`` and residual targets ``x_{t+1} - f(x_t, u_t)``.
+
+        Args:
+            trajectories: ``(states (H+1, D), controls (H, F))`` pairs of real rollouts.
+            angles: indices of the state's angle coordinates.
+        """
+        step = _batched_step(self.simplified_step)
+        inputs, targets = [], []
+        for states, controls in trajectories:
+            states = np.asarray(states, dtype=float)
+            controls = np.asarray(controls, dtype=float)
+            predicted = np.asarray(step(jnp.asarray(states[:-1]), jnp.asarray(controls)))
+            inputs.append(np.asarray(dynamics_features(states[:-1], controls, tuple(angles))))
+            targets.append(states[1:] - predicted)
+        return np.concatenate(inputs), np.concatenate(targets)
+
+    def return_grad_and_prediction(self, policy, params, gp, cost, angles):
+        """``((J, prediction), dJ/dtheta)`` of ``policy`` on the residual model with GP ``gp``."""
+        return expected_return_residual_grad_and_prediction(
+            policy,
+            params,
+            gp,
+            cost,
+            self.init,
+            self.simplified_step,
+            self.horizon,
+            tuple(angles),
+            self.method,
+        )

@@ -1,0 +1,92 @@
+"""The ``residual`` learner: its training data, the loop end to end on a tiny
+budget, and (slow) the case where the simplified model is exact."""
+
+from __future__ import annotations
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from simpilco.engine import dynamics_features
+from simpilco.learners import learn
+from simpilco.learners.residual import ResidualFrame
+from simpilco.systems import get_system
+
+TINY = dict(
+    system_overrides={"duration": 1.0},
+    policy_iterations=3,
+    gp_iterations=10,
+    gp_restarts=0,
+    n_centres=4,
+    cma_generations=4,
+    cma_popsize=6,
+    plots=False,
+    quiet=True,
+)
+
+
+def _known_residual(x, u):
+    return np.array([0.05 * np.sin(x[1]) + 0.01 * u[0], -0.02 * x[0]])
+
+
+def test_training_targets_are_the_simplified_models_one_step_errors():
+    """On transitions built as ``x' = f(x, u) + r(x, u)`` the targets are exactly
+    ``r`` and the inputs are ``dynamics_features(x, u)``; on a real rollout of the
+    pendulum (whose simplified model is exact) they are only noise-sized."""
+    system = get_system("pendulum-spring/k100")
+    frame = ResidualFrame.for_system(system)
+    step = jax.jit(system.simplified_step)
+    rng = np.random.default_rng(0)
+    trajectories, expected = [], []
+    for _ in range(2):
+        x = rng.normal([0.0, 1.0], 1.0)
+        states, controls = [x], rng.uniform(-5.0, 5.0, (7, 1))
+        for u in controls:
+            r = _known_residual(states[-1], u)
+            expected.append(r)
+            states.append(np.asarray(step(jnp.asarray(states[-1]), u)) + r)
+        trajectories.append((np.array(states), controls))
+    inputs, targets = frame.training_data(trajectories, system.angle_indices)
+    np.testing.assert_allclose(targets, np.array(expected), rtol=0.0, atol=1e-12)
+    features = [dynamics_features(s[:-1], c, system.angle_indices) for s, c in trajectories]
+    np.testing.assert_allclose(inputs, np.concatenate(features), rtol=0.0, atol=0.0)
+
+    exact = get_system("pendulum")
+    rollout = exact.real_rollout(lambda _x: rng.uniform(-2.5, 2.5, 1), seed=1)
+    _, noise_only = ResidualFrame.for_system(exact).training_data(
+        [(rollout.states, rollout.controls)], exact.angle_indices
+    )
+    # x'_obs - f(x_obs) = n' + f(x) - f(x + n) ~ n' - A n: a few noise std (0.01)
+    assert noise_only.shape == (exact.horizon, 2)
+    assert np.abs(noise_only).max() < 10.0 * exact.config.noise_std
+
+
+def test_residual_run_on_a_tiny_budget(tmp_path):
+    """The loop wiring: CMA-ES start, one residual-GP iteration, the records of both."""
+    result = learn("pendulum-spring/k100", "residual", 0, tmp_path / "run", max_rollouts=2, **{
+        **TINY, "confirm_rollouts": 1})  # fmt: skip
+    lines = [json.loads(s) for s in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
+    assert [m["kind"] for m in lines] == ["initial", "policy"]
+    assert np.isfinite(lines[1]["predicted_J"]) and lines[1]["n_train"] == 10
+    assert result.summary["learner"] == "residual"
+    with np.load(tmp_path / "run" / "policies" / "policy_001.npz") as z:
+        assert z["predicted_means"].shape == (11, 2)
+
+
+@pytest.mark.slow
+def test_exact_simplified_model_first_rollout_succeeds_and_gp_learns_zero(tmp_path):
+    """``pendulum`` (k = 0): the simplified model is the real one up to measurement
+    noise (std 0.01). The CMA-ES policy succeeds on the first real rollout, and
+    the residual GP trained on it (one confirming iteration) has a signal
+    standard deviation below 0.05 on both outputs: g ~ 0. (~3 min.)"""
+    result = learn(
+        "pendulum", "residual", 0, tmp_path / "run", max_rollouts=2, confirm_rollouts=1,
+        plots=False, quiet=True,
+    )  # fmt: skip
+    assert result.rollouts_to_success == 1
+    lines = [json.loads(s) for s in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
+    assert lines[0]["success"] and lines[1]["kind"] == "policy"
+    assert max(lines[1]["gp"]["signal_std"]) < 0.05, lines[1]["gp"]
