@@ -14,6 +14,9 @@ Public API:
 * Cost: :class:`SaturatingCost`, :func:`expected_cost`.
 * Propagation: :func:`predict_trajectory`, :func:`expected_return`,
   :func:`expected_return_and_grad`, :class:`Reference`.
+* Residual model (simplified model plus GP): :func:`residual_moments`,
+  :func:`predict_trajectory_residual`, :func:`expected_return_residual`,
+  :func:`expected_return_residual_and_grad`.
 """
 
 from simpilco.engine.cost import SaturatingCost, cost, expected_cost, expected_cost_augmented
@@ -49,6 +52,14 @@ from simpilco.engine.propagation import (
     expected_return_grad_and_prediction,
     predict_trajectory,
     zero_reference,
+)
+from simpilco.engine.residual import (
+    StepMoments,
+    expected_return_residual,
+    expected_return_residual_and_grad,
+    expected_return_residual_grad_and_prediction,
+    predict_trajectory_residual,
+    residual_moments,
 )
 from simpilco.engine.trig import augment_angles, feature_moments, features, sin_moments
 
@@ -90,4 +101,10 @@ __all__ = [
     "expected_return_grad_and_prediction",
     "predict_trajectory",
     "zero_reference",
+    "StepMoments",
+    "residual_moments",
+    "predict_trajectory_residual",
+    "expected_return_residual",
+    "expected_return_residual_and_grad",
+    "expected_return_residual_grad_and_prediction",
 ]
