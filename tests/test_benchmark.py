@@ -118,6 +118,14 @@ def test_thesis_suite_has_every_configuration_with_its_budget(tmp_path):
     assert [THESIS[s].rows["difference"].seconds for s in THESIS] == [212, 410, 602, 218, 405, 2328]
 
 
+def test_a_subset_of_systems_runs_only_those(tmp_path):
+    settings = BenchmarkSettings.resolve(
+        "thesis", systems="cartpole-band/k25,pendulum-spring/k100", seeds=2, out=tmp_path
+    )
+    assert [r.system for r in settings.runs()][::4] == ["cartpole-band/k25", "pendulum-spring/k100"]
+    assert "--systems cartpole-band/k25,pendulum-spring/k100" in settings.command()
+
+
 @pytest.mark.parametrize(
     ("options", "message"),
     [
@@ -131,6 +139,7 @@ def test_thesis_suite_has_every_configuration_with_its_budget(tmp_path):
             "--learners must be a comma-separated list of pilco, difference",
         ),
         ({"learners": "pilco,pilco"}, "--learners names a learner twice"),
+        ({"systems": "cartpole"}, "--systems must be a comma-separated subset of the thesis"),
     ],
 )
 def test_bad_settings_name_the_option_and_its_range(options, message):

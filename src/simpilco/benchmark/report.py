@@ -525,7 +525,8 @@ def write_report(out: str | Path) -> list[Path]:
     if settings:
         suite = SUITES.get(settings.get("suite", ""))
         if suite is not None:
-            planned = len(suite.systems) * len(settings["learners"]) * settings["seeds"]
+            systems = settings.get("systems", suite.systems)
+            planned = len(systems) * len(settings["learners"]) * settings["seeds"]
     lines = _header(settings, runs, planned) + _targets_section(sections)
     for system, by_learner in sections.items():
         lines += [f"## {system}", "", *_thesis_table(system, by_learner), ""]

@@ -103,6 +103,7 @@ class BenchmarkSettings:
     suite: str
     learners: tuple[str, ...]
     seeds: int
+    systems: tuple[str, ...]
     out: Path
     workers: int
     max_rollouts_pendulum: int
@@ -116,6 +117,7 @@ class BenchmarkSettings:
         *,
         learners: Iterable[str] | str | None = None,
         seeds: int | None = None,
+        systems: Iterable[str] | str | None = None,
         out: str | os.PathLike | None = None,
         workers: int | None = None,
         max_rollouts_pendulum: int | None = None,
@@ -137,6 +139,17 @@ class BenchmarkSettings:
             )
         if len(set(chosen)) != len(chosen):
             raise ConfigError(f"--learners names a learner twice: {','.join(chosen)!r}")
+        if systems is None:
+            subset = spec.systems
+        else:
+            if isinstance(systems, str):
+                systems = systems.split(",")
+            subset = tuple(name.strip() for name in systems)
+        if not subset or any(name not in spec.systems for name in subset):
+            raise ConfigError(
+                f"--systems must be a comma-separated subset of the {spec.name} suite's "
+                f"{', '.join(spec.systems)}, got {','.join(subset)!r}"
+            )
         budget = spec.wall_budget if wall_budget is None else wall_budget
         if isinstance(budget, bool) or not isinstance(budget, int | float) or not budget > 0:
             raise ConfigError(f"--wall-budget must be a number of seconds > 0, got {budget!r}")
@@ -144,6 +157,7 @@ class BenchmarkSettings:
             suite=spec.name,
             learners=chosen,
             seeds=_integer_at_least("--seeds", spec.seeds if seeds is None else seeds, 1),
+            systems=tuple(dict.fromkeys(subset)),
             out=Path(out) if out is not None else Path("bench") / spec.name,
             workers=_integer_at_least(
                 "--workers", (os.cpu_count() or 1) if workers is None else workers, 1
@@ -181,6 +195,8 @@ class BenchmarkSettings:
                 ",".join(self.learners),
                 "--seeds",
                 str(self.seeds),
+                "--systems",
+                ",".join(self.systems),
                 "--out",
                 str(self.out),
                 "--workers",
@@ -210,7 +226,7 @@ class BenchmarkSettings:
                 path=str(self.out / "runs" / learner / system / f"seed{seed}"),
                 options=options,
             )
-            for system in suite.systems
+            for system in self.systems
             for learner in self.learners
             for seed in range(self.seeds)
         ]
@@ -219,6 +235,7 @@ class BenchmarkSettings:
         """Plain-JSON form (for ``benchmark.json``)."""
         data = asdict(self)
         data["learners"] = list(self.learners)
+        data["systems"] = list(self.systems)
         data["out"] = str(self.out)
         return data
 
