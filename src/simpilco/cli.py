@@ -349,6 +349,9 @@ def _configure_benchmark(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--seeds", type=int, default=None, help="seeds 0..N-1 per configuration")
     p.add_argument(
+        "--systems", default=None, help="comma-separated subset of the suite's configurations"
+    )
+    p.add_argument(
         "--out", type=Path, default=None, help="benchmark directory (default bench/<suite>)"
     )
     p.add_argument(
@@ -398,6 +401,7 @@ def _run_benchmark(args: argparse.Namespace) -> int:
         suite,
         learners=args.learners,
         seeds=args.seeds,
+        systems=args.systems,
         out=args.out,
         workers=args.workers,
         max_rollouts_pendulum=args.max_rollouts_pendulum,
@@ -460,31 +464,6 @@ def _run_export(args: argparse.Namespace) -> int:
     return 0
 
 
-# ---- export ------------------------------------------------------------------------
-
-
-def _configure_export(p: argparse.ArgumentParser) -> None:
-    p.add_argument("run", type=Path, help="the run directory")
-    p.add_argument(
-        "--out", type=Path, default=Path("policy.npz"), help="policy file (default %(default)s)"
-    )
-    p.add_argument(
-        "--rollout",
-        type=int,
-        default=None,
-        help="export the policy that ran real rollout N (default: the last one)",
-    )
-
-
-def _run_export(args: argparse.Namespace) -> int:
-    from simpilco.export import EVALUATOR, export_run
-
-    path, index = export_run(args.run, args.out, args.rollout)
-    print(f"wrote {path} (the policy of real rollout {index})")
-    print(f"evaluate it with NumPy alone: {EVALUATOR}")
-    return 0
-
-
 COMMANDS: dict[str, Command] = {
     "systems": Command(
         "list every named system with its parameters", _configure_systems, _run_systems
@@ -501,11 +480,6 @@ COMMANDS: dict[str, Command] = {
         "continue a run from its last recorded rollout", _configure_resume, _run_resume
     ),
     "plot": Command("redraw every figure of a run directory", _configure_plot, _run_plot),
-    "export": Command(
-        "write a run's policy to a small file that NumPy alone evaluates",
-        _configure_export,
-        _run_export,
-    ),
     "export": Command(
         "write a run's policy to a small file that NumPy alone evaluates",
         _configure_export,
