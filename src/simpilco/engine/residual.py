@@ -23,7 +23,7 @@ residuals ``x_{t+1} - f(x_t, u_t)`` of real data with inputs
 
     .. math::  \\mu_f = f(m_z), \\quad \\Sigma_f = A S_z A^T, \\quad C_{zf} = S_z A^T.
 
-(b) ``"unscented"``: ``S_z = L L^T`` (Cholesky), ``c = sqrt(n + kappa)``,
+(b) ``"unscented"``: ``S_z = L L^T`` (Cholesky, see below), ``c = sqrt(n + kappa)``,
     ``kappa = max(3 - n, 0)``; ``2n + 1`` sigma points ``chi_0 = m_z``,
     ``chi_{+-j} = m_z +- c L e_j`` with weights ``w_0 = kappa / (n + kappa)``,
     ``w_{+-j} = 1 / (2 (n + kappa))``:
@@ -77,9 +77,11 @@ angles every step is exact. Otherwise let ``S_z = eps^2 S_0`` and
 with ``M_i = sup ||d^2 f_i / dz^2||``. The linearisation's mean error is
 ``E[r_i] = tr(H_i S_z) / 2 + O(eps^4)`` (bounded by ``M_i tr(S_z) / 2``)
 and, the odd moments of ``z - m_z`` vanishing, its covariance and
-cross-covariance errors are ``O(eps^4) = O(||S_z||^2)``; the unscented
-mean is exact for polynomials of degree 3, so its mean error is
-``O(eps^4)`` too (``tests/test_engine_residual.py`` measures both rates).
+cross-covariance errors are ``O(eps^4) = O(||S_z||^2)``. The sigma points
+integrate polynomials of degree 3 exactly, so the unscented mean error is
+``O(eps^4)`` too, and so are its covariance errors (the degree-4 terms
+are weighted wrongly); ``tests/test_engine_residual.py`` measures these
+rates against exact quadrature.
 Angles in the GP input add PILCO's approximation (non-Gaussian features
 matched as Gaussian), which vanishes with ``eps`` as well.
 
