@@ -115,6 +115,25 @@ def test_same_seed_same_results(tmp_path):
     assert _comparable(mc) != _comparable(ma)  # the seed matters
 
 
+def test_later_gp_fits_start_from_the_previous_optimum(tmp_path, monkeypatch):
+    import simpilco.learners.loop as loop
+
+    starts = []
+    original = loop.fit_gp
+
+    def recording(*args, **kwargs):
+        starts.append(kwargs.get("start"))
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(loop, "fit_gp", recording)
+    out = tmp_path / "run"
+    learn("pendulum", "pilco", 5, out, max_rollouts=3, **TINY)
+    assert len(starts) == 2 and starts[0] is None
+    with np.load(out / "policies" / "policy_001.npz") as saved:
+        for name, value in starts[1]._asdict().items():
+            np.testing.assert_array_equal(np.asarray(value), saved["gp_" + name])
+
+
 # The CLI in a child process whose policy optimisation sleeps 0.5 s per evaluation
 # (numbers unchanged), so that a signal sent just after it starts lands inside it.
 _SLOW_OPTIMISATION = """

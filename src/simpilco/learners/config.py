@@ -34,7 +34,9 @@ class LearnerConfig:
         policy_iterations: L-BFGS iterations per policy optimisation (>= 1).
         policy_restarts: restarts from a perturbed point when the line
             search stalls (>= 0).
-        gp_restarts: random restarts of the GP hyperparameter training (>= 0).
+        gp_restarts: random restarts of the first GP hyperparameter training
+            (>= 0); later trainings start from the previous optimum and
+            PILCO's default start instead.
         gp_iterations: L-BFGS iterations per GP hyperparameter start (>= 1).
         cma_sigma: initial CMA-ES step size (> 0), ``difference`` and ``residual``.
         cma_popsize: CMA-ES population (40); 0 uses pycma's default ``4 + 3 ln n``.

@@ -37,6 +37,7 @@ import numpy as np
 from jax.flatten_util import ravel_pytree
 
 from simpilco.engine import (
+    GPHyperparameters,
     RBFParams,
     RBFPolicy,
     SaturatingCost,
@@ -161,7 +162,7 @@ class _Learner:
             self._after_rollout(records, metrics, None)
         params = self._latest_params(records, initial_params)
         while not self._done(metrics):
-            params, record, line = self._iteration(records, frame, params)
+            params, record, line = self._iteration(records, frame, params, self._last_gp(records))
             records.append(record)
             metrics.append(line)
             self._after_rollout(records, metrics, params)
@@ -178,7 +179,7 @@ class _Learner:
         first = next((m["rollout"] for m in metrics if m["success"]), None)
         return first is not None and len(metrics) >= first + 1 + self.config.confirm_rollouts
 
-    def _iteration(self, records, frame: ModelFrame | ResidualFrame, params):
+    def _iteration(self, records, frame: ModelFrame | ResidualFrame, params, previous_gp):
         index = len(records)
         started = time.perf_counter()
         usable = [(r.states, r.controls) for r in records if not r.failed]
@@ -186,13 +187,16 @@ class _Learner:
             raise RuntimeError("every recorded rollout failed; nothing to train the GP on")
         inputs, targets = frame.training_data(usable, self.angles)
         self.reporter.begin(f"rollout {index}: GP training on {len(inputs)} points")
+        # The first fit tries PILCO's default start and gp_restarts random
+        # ones; later fits start from the previous optimum and the default.
         gp = fit_gp(
             inputs,
             targets,
-            restarts=self.config.gp_restarts,
+            restarts=self.config.gp_restarts if previous_gp is None else 0,
             seed=_seed(self.config.seed, index, "gp"),
             max_iter=self.config.gp_iterations,
             pad_to=gp_padding(len(inputs), self.system.horizon),
+            start=previous_gp,
         )
         gp_seconds = self.reporter.end()
 
@@ -234,6 +238,7 @@ class _Learner:
                 "predicted_covs": np.asarray(prediction.covs),
                 "predicted_costs": np.asarray(prediction.costs),
                 "predicted_J": np.asarray(best["J"]),
+                **{"gp_" + k: np.asarray(v) for k, v in gp.hyperparameters._asdict().items()},
             },
         )
         record = self._rollout(index, "policy", params, policy_file)
@@ -401,6 +406,17 @@ class _Learner:
             metrics.append(line)
         self.run.rewrite_metrics(metrics)
         return metrics
+
+    def _last_gp(self, records) -> GPHyperparameters | None:
+        """The GP optimum of the last policy, saved with it before it ran."""
+        for record in reversed(records):
+            if record.kind == "policy":
+                stored = self.run.load_arrays(record.policy_file)
+                names = ["gp_" + f for f in GPHyperparameters._fields]
+                if not all(name in stored for name in names):  # written before they were kept
+                    return None
+                return GPHyperparameters(*(jnp.asarray(stored[name]) for name in names))
+        return None
 
     def _latest_params(self, records, initial_params):
         for record in reversed(records):
