@@ -157,15 +157,15 @@ class _Learner:
             else:
                 record = self._rollout(len(records), "initial", initial_params, "reference.npz")
             records.append(record)
-            line = self._metrics_line(record, None, started, {})
+            line = self._metrics_line(record, started, {})
             metrics.append(line)
-            self._after_rollout(records, metrics, None)
+            self._after_rollout(records, metrics)
         params = self._latest_params(records, initial_params)
         while not self._done(metrics):
             params, record, line = self._iteration(records, frame, params, self._last_gp(records))
             records.append(record)
             metrics.append(line)
-            self._after_rollout(records, metrics, params)
+            self._after_rollout(records, metrics)
         summary = summarise(self.config, self.system, metrics)
         self.run.write_summary(summary)
         last = params if records and records[-1].kind != "random" else None
@@ -258,7 +258,7 @@ class _Learner:
             "seconds_gp": gp_seconds,
             "seconds_policy": policy_seconds,
         }
-        line = self._metrics_line(record, params, started, extra)
+        line = self._metrics_line(record, started, extra)
         self.reporter.log(
             f"rollout {index}: predicted J = {best['J']:.2f}, realised cost = "
             f"{line['realised_cost']:.2f}, success = {line['success']} "
@@ -358,7 +358,7 @@ class _Learner:
             )
         return record
 
-    def _metrics_line(self, record: RolloutRecord, params, started: float, extra: dict) -> dict:
+    def _metrics_line(self, record: RolloutRecord, started: float, extra: dict) -> dict:
         per_step = self.system.cost_of(record.states)
         line = {
             "rollout": record.index,
@@ -388,7 +388,7 @@ class _Learner:
         n_initial = self.config.initial_rollouts if self.config.learner == "pilco" else 1
         return max(0, index - n_initial + 1)
 
-    def _after_rollout(self, records, metrics, params) -> None:
+    def _after_rollout(self, records, metrics) -> None:
         self.run.append_metrics(metrics[-1])
         self.run.write_summary(summarise(self.config, self.system, metrics))
         if self.config.plots:
@@ -401,7 +401,7 @@ class _Learner:
         """Metric lines for the recorded rollouts; rebuilds any the crash lost."""
         metrics = self.run.load_metrics()[: len(records)]
         for record in records[len(metrics) :]:
-            line = self._metrics_line(record, None, time.perf_counter(), {})
+            line = self._metrics_line(record, time.perf_counter(), {})
             line["rebuilt_after_crash"] = True
             metrics.append(line)
         self.run.rewrite_metrics(metrics)
