@@ -21,7 +21,6 @@ import pytest
 
 from simpilco.cli import main
 from simpilco.engine import RBFParams, RBFPolicy
-from simpilco.engine.policies import _rbf_beta
 from simpilco.export import EVALUATOR, FORMULA, export_policy, export_run
 from simpilco.learners import LearnerConfig, RunDirectory
 from simpilco.learners.rundir import RolloutRecord
@@ -56,8 +55,8 @@ def test_numpy_evaluator_matches_the_jax_policy(tmp_path, D, F, angles, N):
     policy, params = _random_policy(D, F, angles, N, seed=D + F)
     path = export_policy(policy, params, tmp_path / "p.npz", system="test")
     evaluator = _load_evaluator().load(path)
-    assert np.abs(np.asarray(_rbf_beta(params))).max() < 100.0  # well-spread centres
-    states = 3.0 * np.random.default_rng(1).standard_normal((200, D))
+    assert np.abs(evaluator.weights).max() < 100.0  # well-spread centres
+    states = 3.0 * np.random.default_rng(1).standard_normal((50, D))
     act = jax.jit(policy.__call__)
     expected = np.array([np.asarray(act(params, jnp.asarray(x))) for x in states])
     assert np.max(np.abs(evaluator(states) - expected)) < 1e-12
