@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from simpilco.cli import main
+from simpilco.errors import ConfigError
 from simpilco.learners import LearnerConfig, RunDirectory, learn, resume
 from simpilco.learners.loop import gp_padding
 from simpilco.systems import System
@@ -276,6 +277,11 @@ def test_resume_refuses_corrupt_or_foreign_directories(tmp_path, capsys, content
     err = capsys.readouterr().err
     assert err.startswith("error: ") and "Traceback" not in err
     assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before
+
+
+def test_residual_moments_must_be_a_known_method():
+    with pytest.raises(ConfigError, match="residual_moments must be one of linearise, unscented"):
+        LearnerConfig(learner="residual", residual_moments="sigma-points")
 
 
 def test_config_round_trips_and_rejects_unknown_fields():

@@ -170,7 +170,7 @@ def _run_simulate(args: argparse.Namespace) -> int:
 
 
 def _configure_learn(p: argparse.ArgumentParser) -> None:
-    from simpilco.learners.config import LEARNERS, LearnerConfig
+    from simpilco.learners.config import LEARNERS, RESIDUAL_METHODS, LearnerConfig
 
     defaults = LearnerConfig()
     _add_system_args(p)
@@ -227,6 +227,13 @@ def _configure_learn(p: argparse.ArgumentParser) -> None:
         help="difference: plain CMA-ES on every policy parameter (the thesis') instead of "
         "the goal-LQR-anchored search",
     )
+    p.add_argument(
+        "--residual-moments",
+        choices=RESIDUAL_METHODS,
+        default=defaults.residual_moments,
+        help="residual: push the state distribution through the simplified model by "
+        "linearisation or the unscented transform (default %(default)s)",
+    )
     p.add_argument("--no-plots", action="store_true", help="write no figures")
     p.add_argument("--quiet", action="store_true", help="print no progress")
 
@@ -282,6 +289,7 @@ def _run_learn(args: argparse.Namespace) -> int:
             "cma_generations",
             "cma_sigma",
             "cma_anchor",
+            "residual_moments",
         )
     }
     try:

@@ -6,6 +6,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
+from simpilco.engine.residual import METHODS as RESIDUAL_METHODS
 from simpilco.errors import ConfigError
 
 __all__ = ["LEARNERS", "LearnerConfig"]
@@ -45,6 +46,9 @@ class LearnerConfig:
             the policy's centres to the goal LQR and search only the rest
             (:mod:`simpilco.learners.initial_policy`); ``False``: plain CMA-ES
             on every policy parameter, as in the thesis.
+        residual_moments: ``residual``: how the state distribution is pushed
+            through the simplified model, ``"linearise"`` (about the mean) or
+            ``"unscented"`` (:mod:`simpilco.engine.residual`).
         plots: write figures after each iteration.
     """
 
@@ -64,6 +68,7 @@ class LearnerConfig:
     cma_popsize: int = 40
     cma_generations: int = 900
     cma_anchor: bool = True
+    residual_moments: str = "linearise"
     plots: bool = True
 
     def __post_init__(self) -> None:
@@ -83,6 +88,11 @@ class LearnerConfig:
         _at_least(self, "cma_generations", 1)
         if not isinstance(self.seed, int) or self.seed < 0:
             raise ConfigError(f"seed must be an integer >= 0, got {self.seed!r}")
+        if self.residual_moments not in RESIDUAL_METHODS:
+            raise ConfigError(
+                f"residual_moments must be one of {', '.join(RESIDUAL_METHODS)}, "
+                f"got {self.residual_moments!r}"
+            )
         if not isinstance(self.cma_anchor, bool):
             raise ConfigError(f"cma_anchor must be true or false, got {self.cma_anchor!r}")
         if not self.cma_sigma > 0:

@@ -280,7 +280,7 @@ class _Learner:
             stored = self._cma_initial_policy()
             self.run.save_arrays("reference.npz", stored)
         if self.config.learner == "residual":
-            frame = ResidualFrame.for_system(system)
+            frame = ResidualFrame.for_system(system, self.config.residual_moments)
         else:
             frame = ModelFrame.difference(
                 stored["states"], stored["controls"], system.init_mean, system.init_cov
