@@ -137,8 +137,11 @@ def test_later_gp_fits_start_from_the_previous_optimum(tmp_path, monkeypatch):
 
 # The CLI in a child process whose policy optimisation sleeps 0.5 s per evaluation
 # (numbers unchanged), so that a signal sent just after it starts lands inside it.
+# A shell's background job inherits SIGINT ignored, and then Python raises no
+# KeyboardInterrupt; the child restores the default so the test means the same there.
 _SLOW_OPTIMISATION = """
-import sys, time
+import signal, sys, time
+signal.signal(signal.SIGINT, signal.default_int_handler)
 import simpilco.learners.loop as loop
 original = loop.lbfgs
 def slow(value_and_grad, x0, **kw):
