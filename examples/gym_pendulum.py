@@ -2,7 +2,10 @@
 
 Run it with::
 
-    simpilco learn --system examples/gym_pendulum.py:make_system --learner difference --seed 0
+    simpilco learn --system examples/gym_pendulum.py:make_system --learner residual --seed 0
+
+(2, 2 and 3 real rollouts to success for seeds 0, 1, 2; ``--learner
+difference`` does not learn this task, see ``docs/tutorial.md``.)
 
 **The real system** is ``gymnasium.make("Pendulum-v1")``, untouched: a rod
 (m = 1 kg, l = 1 m, g = 10 m/s^2) with torque limit 2 N m, integrated by

@@ -76,11 +76,12 @@ def test_pendulum_example_system():
 
 @pytest.mark.slow
 def test_pendulum_example_learns_from_the_cli(tmp_path, capsys):
-    """A small budget: the machinery end to end on Pendulum-v1 (success is not required)."""
+    """Pendulum-v1 end to end: ``residual`` learns it within 3 real rollouts (seed 0)."""
     out = tmp_path / "run"
-    argv = ["learn", "--system", f"{EXAMPLE}:make_system", "--learner", "difference"]
+    argv = ["learn", "--system", f"{EXAMPLE}:make_system", "--learner", "residual"]
     assert main([*argv, "--seed", "0", "--out", str(out), "--max-rollouts", "3", "--quiet"]) == 0
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["rollouts"] in (1, 2, 3) and summary["system"] == f"{EXAMPLE}:make_system"
+    assert summary["system"] == f"{EXAMPLE}:make_system"
+    assert summary["success"] and summary["rollouts_to_success"] <= 3
     assert (out / "figures" / "learning_curve.png").is_file()
     assert main(["export", str(out), "--out", str(tmp_path / "policy.npz")]) == 0
