@@ -453,3 +453,44 @@ def test_quick_benchmark_end_to_end(tmp_path, capsys):
     # again: everything is finished, nothing runs
     assert main(["benchmark", "--quick", "--out", str(out)]) == 0
     assert "2 runs: 2 finished (skipped), 0 to resume, 0 new" in capsys.readouterr().out
+
+
+class _ThreadPool:
+    """An in-process stand-in for ProcessPoolExecutor (same constructor and context use)."""
+
+    def __init__(self, workers, mp_context=None):
+        import concurrent.futures
+
+        self.pool = concurrent.futures.ThreadPoolExecutor(workers)
+
+    def __enter__(self):
+        return self.pool
+
+    def __exit__(self, *exc):
+        self.pool.shutdown(wait=True)
+
+
+def test_a_broken_worker_pool_restarts_its_runs_then_gives_up(tmp_path, monkeypatch):
+    from concurrent.futures.process import BrokenProcessPool
+
+    settings = BenchmarkSettings.resolve(
+        "quick", learners="pilco,difference", seeds=1, out=tmp_path / "b", workers=2
+    )
+    starts: dict[str, int] = {}
+
+    def execute(spec):
+        starts[spec.learner] = starts.get(spec.learner, 0) + 1
+        if spec.learner == "difference" or starts[spec.learner] == 1:
+            raise BrokenProcessPool("a worker died")  # pilco: once; difference: always
+        return runner_module.RunOutcome(spec, "finished", None, 1.0)
+
+    monkeypatch.setattr(runner_module.cf, "ProcessPoolExecutor", _ThreadPool)
+    monkeypatch.setattr(runner_module, "execute", execute)
+    monkeypatch.setattr(report_module, "write_report", lambda out: [])
+    lines: list[str] = []
+    outcomes = {o.spec.learner: o for o in run_benchmark(settings, echo=lines.append)}
+    assert starts == {"pilco": 2, "difference": 1 + runner_module._POOL_RETRIES}
+    assert outcomes["pilco"].state == "finished"
+    assert outcomes["difference"].state == "error"
+    assert "pool broke" in outcomes["difference"].message
+    assert any("start again in a new pool" in line for line in lines)

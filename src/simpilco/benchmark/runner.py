@@ -30,6 +30,7 @@ import shutil
 import time
 import traceback
 from collections.abc import Callable, Iterable
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -496,12 +497,66 @@ class _Progress:
                 self.echo(f"{self.stamp()} {spec.label}: {state}")
 
 
-def _result(future: cf.Future, spec: RunSpec) -> RunOutcome:
-    """A worker's outcome; a worker that died (killed, out of memory) is an ``error`` outcome."""
+_POOL_RETRIES = 2
+"""How often a run whose worker pool broke (a worker segfaulted or was killed)
+is started again in a new pool; it resumes from its run directory."""
+
+
+def _result(future: cf.Future, spec: RunSpec) -> RunOutcome | None:
+    """A worker's outcome; ``None`` when its pool broke; other failures are ``error``."""
     try:
         return future.result()
+    except BrokenProcessPool:
+        return None
     except Exception as exc:
         return RunOutcome(spec, "error", None, 0.0, f"worker process failed: {exc!r}")
+
+
+def _run_in_pools(todo, workers, outcomes, progress, echo, poll_seconds) -> None:
+    """Run ``todo`` over ``workers`` spawned processes, with a new pool whenever one breaks.
+
+    A segfault or kill of one worker breaks the whole pool and fails every
+    run still in it; those runs are started again (at most
+    :data:`_POOL_RETRIES` times each) and resume from what is on disk.
+    """
+    context = multiprocessing.get_context("spawn")
+    retries = {spec.path: 0 for spec in todo}
+    queue = list(todo)
+    while queue:
+        broken = []
+        with cf.ProcessPoolExecutor(min(workers, len(queue)), mp_context=context) as pool:
+            pending = {pool.submit(execute, spec): spec for spec in queue}
+            try:
+                while pending:
+                    done, _ = cf.wait(pending, timeout=poll_seconds, return_when="FIRST_COMPLETED")
+                    for future in done:
+                        spec = pending.pop(future)
+                        outcome = _result(future, spec)
+                        if outcome is None and retries[spec.path] < _POOL_RETRIES:
+                            retries[spec.path] += 1
+                            broken.append(spec)
+                            continue
+                        if outcome is None:
+                            outcome = RunOutcome(
+                                spec,
+                                "error",
+                                None,
+                                0.0,
+                                "its worker process pool broke "
+                                f"{_POOL_RETRIES + 1} times (a worker died)",
+                            )
+                        outcomes[spec.path] = outcome
+                        progress.finished(outcome)
+                    progress.poll(pending.values())
+            except KeyboardInterrupt:
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise
+        if broken:
+            echo(
+                f"{progress.stamp()} a worker process died; {len(broken)} run(s) start again "
+                "in a new pool, resuming from their run directories"
+            )
+        queue = broken
 
 
 def run_benchmark(
@@ -537,21 +592,7 @@ def run_benchmark(
             outcomes[spec.path] = execute(spec)
             progress.finished(outcomes[spec.path])
     elif todo:
-        context = multiprocessing.get_context("spawn")
-        with cf.ProcessPoolExecutor(min(settings.workers, len(todo)), mp_context=context) as pool:
-            pending = {pool.submit(execute, spec): spec for spec in todo}
-            try:
-                while pending:
-                    done, _ = cf.wait(pending, timeout=poll_seconds, return_when="FIRST_COMPLETED")
-                    for future in done:
-                        outcome = _result(future, pending[future])
-                        del pending[future]
-                        outcomes[outcome.spec.path] = outcome
-                        progress.finished(outcome)
-                    progress.poll(pending.values())
-            except KeyboardInterrupt:
-                pool.shutdown(wait=False, cancel_futures=True)
-                raise
+        _run_in_pools(todo, settings.workers, outcomes, progress, echo, poll_seconds)
     for spec in specs:
         if spec.path not in outcomes:
             outcomes[spec.path] = RunOutcome(
