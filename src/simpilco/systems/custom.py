@@ -421,15 +421,7 @@ class UserSystem:
         """The success test on the observed states (see :attr:`success`)."""
         if not isinstance(self.success, SuccessSpec):
             return bool(self.success(rollout))
-        spec = self.success
-        times = rollout.times
-        last = rollout.states[times >= times[-1] - spec.window - 1e-9 * self.dt]
-        if not np.all(np.isfinite(last)):
-            return False
-        ok = np.all(np.linalg.norm(self.tip(last) - self.cost.target, axis=-1) <= spec.radius)
-        if spec.cart_limit is not None:
-            ok = ok and np.all(np.abs(last[:, spec.cart_index]) <= spec.cart_limit)
-        return bool(ok)
+        return self.success.holds(rollout, self.cost, self.dt)
 
     def in_bounds(self, states) -> bool:
         """False when any state is non-finite or beyond :attr:`state_limits`."""

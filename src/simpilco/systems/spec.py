@@ -77,6 +77,18 @@ class SuccessSpec:
     cart_limit: float | None = None
     cart_index: int | None = None
 
+    def holds(self, rollout, cost: CostSpec, dt: float) -> bool:
+        """Whether the observed states of ``rollout`` (a ``Rollout``) pass the test,
+        the tip given by ``cost`` and ``dt`` the control period."""
+        times = rollout.times
+        last = rollout.states[times >= times[-1] - self.window - 1e-9 * dt]
+        if not np.all(np.isfinite(last)):
+            return False
+        ok = np.all(np.linalg.norm(cost.tip(last) - cost.target, axis=-1) <= self.radius)
+        if self.cart_limit is not None:
+            ok = ok and np.all(np.abs(last[:, self.cart_index]) <= self.cart_limit)
+        return bool(ok)
+
 
 @dataclass(frozen=True)
 class Physics:

@@ -153,15 +153,7 @@ class System:
         """True when over the last ``success.window`` s the tip stays within
         ``success.radius`` of the target (and, for the cart-pole, the cart within
         ``success.cart_limit`` of the middle). Judged on the observed states."""
-        spec = self.physics.success
-        times = rollout.times
-        last = rollout.states[times >= times[-1] - spec.window - 1e-9 * self.dt]
-        if not np.all(np.isfinite(last)):
-            return False
-        ok = np.all(np.linalg.norm(self.tip(last) - self.cost.target, axis=-1) <= spec.radius)
-        if spec.cart_limit is not None:
-            ok = ok and np.all(np.abs(last[:, spec.cart_index]) <= spec.cart_limit)
-        return bool(ok)
+        return self.physics.success.holds(rollout, self.cost, self.dt)
 
     def in_bounds(self, states) -> bool:
         """False when any state is non-finite or beyond :attr:`state_limits`."""
