@@ -85,7 +85,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from simpilco.errors import ConfigError
-from simpilco.systems.integrate import rk4_hold_step
+from simpilco.systems.integrate import open_loop_trajectory, rk4_hold_step
 from simpilco.systems.rollout import Rollout
 from simpilco.systems.spec import CostSpec, SuccessSpec
 
@@ -442,13 +442,7 @@ class UserSystem:
     def simplified_trajectory(self, x0: jax.Array, controls: jax.Array) -> jax.Array:
         """States (H+1, D) of the simplified model from ``x0`` under ``controls`` (H, F)."""
 
-        def body(x, u):
-            nxt = self.simplified_step(x, u)
-            return nxt, nxt
-
-        x0 = jnp.asarray(x0, dtype=float)
-        _, xs = jax.lax.scan(body, x0, jnp.asarray(controls, dtype=float))
-        return jnp.concatenate([x0[None], xs], axis=0)
+        return open_loop_trajectory(self.simplified_step, x0, controls)
 
     def real_rollout(self, policy: Callable, seed: int, x0=None) -> Rollout:
         """Run ``policy`` on the real system through ``rollout``, checked.

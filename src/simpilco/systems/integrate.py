@@ -24,7 +24,7 @@ from collections.abc import Callable, Mapping
 import jax
 import jax.numpy as jnp
 
-__all__ = ["Derivative", "rk4_hold_step", "jit_rk4_hold_step"]
+__all__ = ["Derivative", "rk4_hold_step", "jit_rk4_hold_step", "open_loop_trajectory"]
 
 Derivative = Callable[[jax.Array, jax.Array, Mapping[str, float]], jax.Array]
 """``f(x (D,), u (F,), params) -> dx/dt (D,)``."""
@@ -60,3 +60,15 @@ jit_rk4_hold_step = jax.jit(rk4_hold_step, static_argnames=("derivative", "subst
 The physical parameters, ``dt`` and ``u_max`` are traced arguments, so
 changing a stiffness or a control period does not recompile.
 """
+
+
+def open_loop_trajectory(step, x0: jax.Array, controls: jax.Array) -> jax.Array:
+    """States ``(H+1, D)`` of ``x_{t+1} = step(x_t, u_t)`` from ``x0`` under ``controls`` (H, F)."""
+
+    def body(x, u):
+        nxt = step(x, u)
+        return nxt, nxt
+
+    x0 = jnp.asarray(x0, dtype=float)
+    _, xs = jax.lax.scan(body, x0, jnp.asarray(controls, dtype=float))
+    return jnp.concatenate([x0[None], xs], axis=0)

@@ -20,7 +20,7 @@ import numpy as np
 
 from simpilco.errors import ConfigError
 from simpilco.systems.cartpole import CARTPOLE, CartPoleBandConfig
-from simpilco.systems.integrate import jit_rk4_hold_step, rk4_hold_step
+from simpilco.systems.integrate import jit_rk4_hold_step, open_loop_trajectory, rk4_hold_step
 from simpilco.systems.pendulum import PENDULUM, PendulumSpringConfig
 from simpilco.systems.rollout import Rollout
 from simpilco.systems.spec import CostSpec, Physics, SuccessSpec
@@ -189,13 +189,7 @@ class System:
     def simplified_trajectory(self, x0: jax.Array, controls: jax.Array) -> jax.Array:
         """States (H+1, D) of the simplified model from ``x0`` under ``controls`` (H, F)."""
 
-        def body(x, u):
-            nxt = self.simplified_step(x, u)
-            return nxt, nxt
-
-        x0 = jnp.asarray(x0, dtype=float)
-        _, xs = jax.lax.scan(body, x0, jnp.asarray(controls, dtype=float))
-        return jnp.concatenate([x0[None], xs], axis=0)
+        return open_loop_trajectory(self.simplified_step, x0, controls)
 
     # ---- real system -------------------------------------------------------------
     @cached_property
