@@ -107,8 +107,9 @@ def test_quantile_keeps_runs_without_success_infinite():
 def test_thesis_suite_has_every_configuration_with_its_budget(tmp_path):
     settings = BenchmarkSettings.resolve("thesis", seeds=3, out=tmp_path / "b", workers=2)
     runs = settings.runs()
-    assert len(runs) == 6 * 2 * 3
+    assert len(runs) == 6 * 3 * 3  # configurations x (pilco, difference, residual) x seeds
     assert {r.system for r in runs} == set(THESIS)
+    assert {r.learner for r in runs} == {"pilco", "difference", "residual"}
     assert {r.max_rollouts for r in runs if r.system.startswith("pendulum")} == {15}
     assert {r.max_rollouts for r in runs if r.system.startswith("cartpole")} == {25}
     assert all(r.options["plots"] is False for r in runs)
@@ -118,11 +119,18 @@ def test_thesis_suite_has_every_configuration_with_its_budget(tmp_path):
     assert [THESIS[s].rows["difference"].seconds for s in THESIS] == [212, 410, 602, 218, 405, 2328]
 
 
+def test_mismatch_suite_runs_the_systems_with_a_wrong_simplified_model(tmp_path):
+    settings = BenchmarkSettings.resolve("mismatch", seeds=1, out=tmp_path / "b")
+    systems = {r.system for r in settings.runs()}
+    assert systems == {"pendulum-mismatch/k100", "cartpole-mismatch/k25"}
+    assert all(get_system(name).model_error for name in systems)
+
+
 def test_a_subset_of_systems_runs_only_those(tmp_path):
     settings = BenchmarkSettings.resolve(
         "thesis", systems="cartpole-band/k25,pendulum-spring/k100", seeds=2, out=tmp_path
     )
-    assert [r.system for r in settings.runs()][::4] == ["cartpole-band/k25", "pendulum-spring/k100"]
+    assert [r.system for r in settings.runs()][::6] == ["cartpole-band/k25", "pendulum-spring/k100"]
     assert "--systems cartpole-band/k25,pendulum-spring/k100" in settings.command()
 
 
@@ -150,7 +158,7 @@ def test_bad_settings_name_the_option_and_its_range(options, message):
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["--suite", "nope"], "--suite must be one of thesis, quick, got 'nope'"),
+        (["--suite", "nope"], "--suite must be one of thesis, mismatch, quick, got 'nope'"),
         (["--quick", "--suite", "thesis"], "cannot be combined with --suite thesis"),
         (["--seeds", "-1"], "--seeds must be an integer >= 1, got -1"),
         (["--wall-budget", "-5"], "--wall-budget must be a number of seconds > 0"),
@@ -375,7 +383,7 @@ def test_report_tables_targets_csv_and_figures(tmp_path):
     assert set(summary_keys) <= set(rows[0])
     assert {row["outcome"] for row in rows} == {"success", "rollout budget spent", "in progress"}
 
-    assert "**PARTIAL RESULTS: 9 of 36 runs finished.**" in report
+    assert "**PARTIAL RESULTS: 9 of 54 runs finished.**" in report
     assert settings.command() in report
     assert "Machine (where the last command ran)" in report
     # the thesis' table for k100 beside ours (wall: 2 x 50, 2 x 51, 3 x 52 s)
@@ -385,14 +393,14 @@ def test_report_tables_targets_csv_and_figures(tmp_path):
         "| `difference` (here: median [IQR] of 3 seeds) | 1 [1, 1.5] | 102 s [101 s, 129 s] |"
         in (report)
     )
-    assert "| `pilco` (here: median [IQR] of 3 seeds) | 5 [4, > 14] |" in report
+    assert "| `pilco` (here: median [IQR] of 3 seeds) | 5 [4, no success] |" in report
     assert 'thesis section 4.1, table "Stiffness 100 N/m"' in report
     assert "| `difference` | 3 | 3/3 (100 %) | 2 [2, 2.5] |" in report
-    assert "| `pilco` | 3 | 2/3 (67 %) | 6 [5, > 15] |" in report
+    assert "| `pilco` | 3 | 2/3 (67 %) | 6 [5, no success] |" in report
     # targets: met on k100, missed on k25 and said so
     assert f"| {k100} | `difference` median wall time < 212 s (thesis) | 102 s | yes |" in report
     assert f"| {k25} | `difference` median learning iterations <= 2 (thesis) with >= 80% " in report
-    assert "> 24 iterations, 33% success | **MISSED** |" in report
+    assert "median iterations: no success; 33% success | **MISSED** |" in report
     assert f"- {k25}: `difference` median wall time < 218 s (thesis); measured 10000 s." in report
     assert "no pilco runs | not measured |" in report
     assert "- `difference` seed 1: rollout budget spent after 25 rollout(s)" in report
@@ -415,6 +423,34 @@ def test_report_tables_targets_csv_and_figures(tmp_path):
     # the CLI writes the same report again
     assert main(["benchmark-report", str(out)]) == 0
     assert (out / "report.md").read_text() == report
+
+
+@pytest.mark.parametrize(
+    ("system", "residual", "met"),
+    [
+        ("pendulum-mismatch/k100", [1, 2, 2], True),  # strictly fewer: 2 < 3
+        ("pendulum-mismatch/k100", [3, 3, 3], False),  # equal is not enough on a mismatch
+        ("pendulum-spring/k100", [3, 3, 3], True),  # on a thesis configuration it is
+        ("pendulum-spring/k100", [3, None, None], False),  # median: no success
+    ],
+)
+def test_residual_targets_compare_with_difference(tmp_path, system, residual, met):
+    out = tmp_path / "b"
+    for seed, (mine, theirs) in enumerate(zip(residual, [2, 3, 4], strict=True)):
+        fake_run(run_path(out, "residual", system, seed), "residual", system, seed,
+                 to_success=mine, rollouts=mine or 6, max_rollouts=6)  # fmt: skip
+        fake_run(run_path(out, "difference", system, seed), "difference", system, seed,
+                 to_success=theirs, rollouts=theirs, max_rollouts=6)  # fmt: skip
+    by_learner = {"residual": [], "difference": []}
+    for run in collect(out):
+        by_learner[run.learner].append(run)
+    found = {t: (m, ok) for t, m, ok in report_module.targets(system, by_learner)}
+    rate = sum(n is not None for n in residual) / 3
+    assert found["`residual` success rate >= 90%"] == (f"{rate:.0%}", rate >= 0.9)
+    relation = "<" if "mismatch" in system else "<="
+    measured, ok = found[f"`residual` median real rollouts to success {relation} `difference`'s"]
+    assert ok is met
+    assert measured.endswith(" vs 3")
 
 
 def test_representative_seed_and_thesis_coordinates(tmp_path):

@@ -28,8 +28,11 @@ THESIS = [
 ]
 
 
-def test_system_names_are_the_eight_named_configurations():
-    assert system_names() == [row[0] for row in THESIS]
+def test_system_names_are_the_thesis_configurations_then_the_mismatch_ones():
+    assert system_names() == [row[0] for row in THESIS] + [
+        "pendulum-mismatch/k100",
+        "cartpole-mismatch/k25",
+    ]
 
 
 @pytest.mark.parametrize(("name", "k", "u_max", "dt", "T"), THESIS)
@@ -87,12 +90,30 @@ def test_configs_are_frozen():
         cfg.k = 1.0  # type: ignore[misc]
 
 
-def test_simplified_config_only_drops_the_stiffness():
+def test_simplified_config_drops_the_stiffness_and_applies_the_model_error():
     for name in system_names():
         s = get_system(name)
         simple = s.simplified_config
         assert simple.k == 0.0
-        assert dataclasses.replace(simple, k=s.config.k) == s.config
+        real_values = {field: getattr(s.config, field) for field, _ in s.model_error}
+        assert dataclasses.replace(simple, k=s.config.k, **real_values) == s.config
+        for field, wrong in s.model_error:
+            assert getattr(simple, field) == wrong != getattr(s.config, field)
+    assert get_system("pendulum-mismatch").model_error  # the mismatch suite's are not empty
+
+
+def test_model_error_is_validated():
+    config = get_system("pendulum").config
+    with pytest.raises(ConfigError, match="dt"):
+        System("x", config, (("dt", 0.2),))  # not a physical parameter
+    with pytest.raises(ConfigError, match="mass m"):
+        System("x", config, (("m", -1.0),))  # out of its range
+
+
+def test_overrides_change_the_real_system_and_keep_the_model_error():
+    s = get_system("pendulum-mismatch/k100", b=0.2)
+    assert s.config.b == 0.2 and s.simplified_config.b == 0.0
+    assert s.model_error == get_system("pendulum-mismatch/k100").model_error
 
 
 def test_unknown_system_lists_every_known_name():

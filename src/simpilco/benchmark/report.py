@@ -24,11 +24,13 @@ import numpy as np
 
 from simpilco.benchmark.suite import SUITES, THESIS
 from simpilco.learners.config import LEARNERS
+from simpilco.systems.registry import MODEL_ERRORS
 
 __all__ = ["RunData", "collect", "quantile", "write_report"]
 
 _THESIS_NAMES = {"difference": "Our Algorithm", "pilco": "PILCO"}
 _SUCCESS_RATE_TARGET = 0.8
+_RESIDUAL_SUCCESS_RATE_TARGET = 0.9
 
 
 @dataclass(frozen=True)
@@ -149,22 +151,24 @@ def quantile(values: list[float], q: float) -> float:
     return ordered[low] + (ordered[high] - ordered[low]) * (position - low)
 
 
-def _number(value: float, budget: int | None = None, unit: str = "") -> str:
+def _number(value: float, unit: str = "") -> str:
+    """``value`` for a table; ``inf`` (a run that stopped without success, by
+    its rollout or its wall-clock budget) reads "no success"."""
     if math.isnan(value):
         return "–"
     if math.isinf(value):
-        return f"> {budget}" if budget is not None else "none"
+        return "no success"
     text = f"{value:.0f}" if abs(value) >= 10 or value == int(value) else f"{value:.1f}"
     return text + unit
 
 
-def _median_iqr(values: list[float], budget: int | None = None, unit: str = "") -> str:
+def _median_iqr(values: list[float], unit: str = "") -> str:
     if not values:
         return "–"
-    median = _number(quantile(values, 0.5), budget, unit)
+    median = _number(quantile(values, 0.5), unit)
     if len(values) == 1:
         return median
-    low, high = (_number(quantile(values, q), budget, unit) for q in (0.25, 0.75))
+    low, high = (_number(quantile(values, q), unit) for q in (0.25, 0.75))
     return f"{median} [{low}, {high}]"
 
 
@@ -292,8 +296,7 @@ def _thesis_table(system: str, by_learner: dict[str, list[RunData]]) -> list[str
             )
         runs = by_learner.get(learner, [])
         if runs:
-            budget = _budget(runs)
-            iterations = _median_iqr([r.iterations() for r in runs], budget - 1)
+            iterations = _median_iqr([r.iterations() for r in runs])
             wall = _median_iqr([r.summary["wall_seconds"] for r in runs], unit=" s")
             lines.append(
                 f"| `{learner}` (here: median [IQR] of {len(runs)} seed"
@@ -314,7 +317,6 @@ def _detail_table(by_learner: dict[str, list[RunData]]) -> list[str]:
     for learner, runs in by_learner.items():
         if not runs:
             continue
-        budget = _budget(runs)
         successes = sum(bool(r.summary["success"]) for r in runs)
 
         def med(key, runs=runs):
@@ -323,7 +325,7 @@ def _detail_table(by_learner: dict[str, list[RunData]]) -> list[str]:
         lines.append(
             f"| `{learner}` | {len(runs)} | {successes}/{len(runs)} "
             f"({100 * successes / len(runs):.0f} %) | "
-            f"{_median_iqr([r.to_success() for r in runs], budget)} | "
+            f"{_median_iqr([r.to_success() for r in runs])} | "
             f"{med('interaction_seconds')} | {med('wall_seconds')} | {med('gp_seconds')} | "
             f"{med('policy_seconds')} | {med('other_seconds')} |"
         )
@@ -339,17 +341,55 @@ def _detail_table(by_learner: dict[str, list[RunData]]) -> list[str]:
 def targets(
     system: str, by_learner: dict[str, list[RunData]]
 ) -> list[tuple[str, str, bool | None]]:
-    """The issue's targets for one configuration, as ``(target, measured, met)``.
+    """The issues' targets for one configuration, as ``(target, measured, met)``.
 
     ``met`` is ``None`` where it cannot be measured (no ``pilco`` runs).
     """
+    return _thesis_targets(system, by_learner) + _residual_targets(system, by_learner)
+
+
+def _residual_targets(
+    system: str, by_learner: dict[str, list[RunData]]
+) -> list[tuple[str, str, bool | None]]:
+    """Issue 7: ``residual`` needs at most ``difference``'s median real rollouts
+    (strictly fewer where the simplified model has wrong parameters), with a
+    success rate of at least 90 %."""
+    ours, theirs = by_learner.get("residual", []), by_learner.get("difference", [])
+    if not ours:
+        return []
+    rate = sum(bool(r.summary["success"]) for r in ours) / len(ours)
+    out = [
+        (
+            f"`residual` success rate >= {_RESIDUAL_SUCCESS_RATE_TARGET:.0%}",
+            f"{rate:.0%}",
+            rate >= _RESIDUAL_SUCCESS_RATE_TARGET,
+        )
+    ]
+    if theirs:
+        strict = system.split("(")[0] in MODEL_ERRORS
+        a = quantile([r.to_success() for r in ours], 0.5)
+        b = quantile([r.to_success() for r in theirs], 0.5)
+        out.append(
+            (
+                f"`residual` median real rollouts to success {'<' if strict else '<='} "
+                "`difference`'s",
+                f"{_number(a)} vs {_number(b)}",
+                bool(a < b) if strict else bool(a <= b and not math.isinf(a)),
+            )
+        )
+    return out
+
+
+def _thesis_targets(
+    system: str, by_learner: dict[str, list[RunData]]
+) -> list[tuple[str, str, bool | None]]:
+    """Issue 5: ``difference`` against the thesis' own figures and against ``pilco``."""
     table = THESIS.get(system)
     ours = by_learner.get("difference", [])
     pilco = by_learner.get("pilco", [])
     if table is None or not ours:
         return []
     thesis = table.rows["difference"]
-    budget = _budget(ours)
     iterations = quantile([r.iterations() for r in ours], 0.5)
     rate = sum(bool(r.summary["success"]) for r in ours) / len(ours)
     wall = quantile([r.summary["wall_seconds"] for r in ours], 0.5)
@@ -357,7 +397,7 @@ def targets(
         (
             f"`difference` median learning iterations <= {thesis.iterations} (thesis) "
             f"with >= {_SUCCESS_RATE_TARGET:.0%} success",
-            f"{_number(iterations, budget - 1)} iterations, {rate:.0%} success",
+            f"median iterations: {_number(iterations)}; {rate:.0%} success",
             iterations <= thesis.iterations and rate >= _SUCCESS_RATE_TARGET,
         ),
     ]
@@ -367,7 +407,7 @@ def targets(
         out.append(
             (
                 "`difference` median real rollouts to success < `pilco`'s",
-                f"{_number(a, budget)} vs {_number(b, _budget(pilco))}",
+                f"{_number(a)} vs {_number(b)}",
                 bool(a < b),
             )
         )

@@ -2,9 +2,13 @@
 
 The ``thesis`` suite is the thesis' chapter 4: the pendulum with a spring at
 100, 200 and 500 N/m (section 4.1) and the cart-pole with an elastic band at
-25, 50 and 120 N/m (section 4.2), each learned by ``pilco`` and
-``difference``. ``quick`` is a small subset with tiny budgets that checks
-the whole pipeline in a few minutes; its numbers mean nothing.
+25, 50 and 120 N/m (section 4.2), each learned by ``pilco``,
+``difference`` and ``residual``. ``mismatch`` is issue 7's model-mismatch
+suite: a pendulum and a cart-pole whose simplified models also have wrong
+masses and lengths and no friction
+(:data:`~simpilco.systems.registry.MODEL_ERRORS`). ``quick`` is a small
+subset with tiny budgets that checks the whole pipeline in a few minutes; its
+numbers mean nothing.
 
 The thesis reports one run per case, in unnumbered tables titled by the
 stiffness ("Number of iterations", "Total used time", for "Our Algorithm"
@@ -101,7 +105,7 @@ class Suite:
     name: str
     systems: tuple[str, ...]
     description: str
-    learners: tuple[str, ...] = ("pilco", "difference")
+    learners: tuple[str, ...] = ("pilco", "difference", "residual")
     seeds: int = 5
     max_rollouts_pendulum: int = 15
     max_rollouts_cartpole: int = 25
@@ -115,11 +119,18 @@ SUITES: dict[str, Suite] = {
         tuple(THESIS),
         "the thesis' chapter 4: every spring pendulum and band cart-pole, default settings",
     ),
+    "mismatch": Suite(
+        "mismatch",
+        ("pendulum-mismatch/k100", "cartpole-mismatch/k25"),
+        "model mismatch: the thesis' k100 pendulum and k25 cart-pole, whose simplified models "
+        "also have masses and lengths 20-25 % off and no friction, default settings",
+    ),
     "quick": Suite(
         "quick",
         ("pendulum-spring/k100",),
         "pipeline check: one configuration, one seed, 3 rollouts, 30 policy iterations, "
         "one confirmation rollout after the first success",
+        learners=("pilco", "difference"),
         seeds=1,
         max_rollouts_pendulum=3,
         max_rollouts_cartpole=3,

@@ -37,6 +37,7 @@ with ``dE/dt = u dx_c - b dx_c^2``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
@@ -84,6 +85,9 @@ class CartPoleBandConfig:
     init_std: float | tuple[float, ...] = 0.1
     noise_std: float = 0.01
     substeps: int = 10
+
+    PHYSICAL_FIELDS: ClassVar[tuple[str, ...]] = ("m_cart", "m_pole", "l", "b", "g")
+    """Fields a simplified model may get wrong (:attr:`System.model_error`)."""
 
     def __post_init__(self) -> None:
         v.check_real(self, "m_cart", "cart mass m_cart", gt=0.0)

@@ -32,6 +32,7 @@ and ``dE/dt = u dphi - b dphi^2``. With ``k = 0`` this is PILCO's pendulum.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
@@ -88,6 +89,9 @@ class PendulumSpringConfig:
     init_std: float | tuple[float, ...] = 0.1
     noise_std: float = 0.01
     substeps: int = 10
+
+    PHYSICAL_FIELDS: ClassVar[tuple[str, ...]] = ("m", "l", "b", "g", "delta")
+    """Fields a simplified model may get wrong (:attr:`System.model_error`)."""
 
     def __post_init__(self) -> None:
         v.check_real(self, "m", "mass m", gt=0.0)

@@ -11,9 +11,22 @@ name                          k      u_max   dt (s)   T (s)
 ``cartpole-band/k25``         25     10      0.1      4
 ``cartpole-band/k50``         50     15      0.1      4
 ``cartpole-band/k120``        120    15      0.05     4
+``pendulum-mismatch/k100``    100    5       0.1      4
+``cartpole-mismatch/k25``     25     10      0.1      4
 ============================  =====  ======  =======  =====
 
-``pendulum-spring`` and ``cartpole-band`` alone mean the first (k100, k25).
+``pendulum-spring``, ``cartpole-band``, ``pendulum-mismatch`` and
+``cartpole-mismatch`` alone mean the first (k100, k25).
+
+The ``*-mismatch`` configurations (issue 7's model-mismatch suite) are what
+real robots look like: besides the missing spring or band, the simplified
+model has wrong masses and lengths and no friction (:data:`MODEL_ERRORS`).
+``pendulum-mismatch/k100`` is ``pendulum-spring/k100`` with pivot friction
+b = 0.1 N m s (PILCO's is 0.01); its simplified model has m = 0.75 kg (real
+1, -25 %), l = 1.2 m (real 1, +20 %), b = 0. ``cartpole-mismatch/k25`` is
+``cartpole-band/k25`` whose simplified model has m_cart = 0.625 kg (real 0.5,
++25 %), m_pole = 0.4 kg (real 0.5, -20 %), l = 0.6 m (real 0.5, +20 %), b = 0
+(real 0.1 N s/m).
 A name of the form ``path/to/file.py:factory`` or ``package.module:factory``
 is a user system (:mod:`simpilco.systems.custom`).
 """
@@ -28,7 +41,7 @@ from simpilco.systems.custom import UserSystem, is_user_spec, load_user_system
 from simpilco.systems.pendulum import PendulumSpringConfig
 from simpilco.systems.system import Config, System
 
-__all__ = ["ALIASES", "DESCRIPTIONS", "NAMED", "get_system", "system_names"]
+__all__ = ["ALIASES", "DESCRIPTIONS", "MODEL_ERRORS", "NAMED", "get_system", "system_names"]
 
 _P, _C = PendulumSpringConfig, CartPoleBandConfig
 
@@ -41,12 +54,23 @@ NAMED: dict[str, Config] = {
     "cartpole-band/k25": _C(k=25.0, u_max=10.0, dt=0.1, duration=4.0),
     "cartpole-band/k50": _C(k=50.0, u_max=15.0, dt=0.1, duration=4.0),
     "cartpole-band/k120": _C(k=120.0, u_max=15.0, dt=0.05, duration=4.0),
+    "pendulum-mismatch/k100": _P(k=100.0, b=0.1, u_max=5.0, dt=0.1, duration=4.0),
+    "cartpole-mismatch/k25": _C(k=25.0, u_max=10.0, dt=0.1, duration=4.0),
 }
-"""Every named configuration."""
+"""Every named configuration (of the real system)."""
+
+MODEL_ERRORS: dict[str, tuple[tuple[str, float], ...]] = {
+    "pendulum-mismatch/k100": (("m", 0.75), ("l", 1.2), ("b", 0.0)),
+    "cartpole-mismatch/k25": (("m_cart", 0.625), ("m_pole", 0.4), ("l", 0.6), ("b", 0.0)),
+}
+"""Named configuration -> the parameters its simplified model has wrong
+(:attr:`~simpilco.systems.system.System.model_error`); absent: none."""
 
 ALIASES: dict[str, str] = {
     "pendulum-spring": "pendulum-spring/k100",
     "cartpole-band": "cartpole-band/k25",
+    "pendulum-mismatch": "pendulum-mismatch/k100",
+    "cartpole-mismatch": "cartpole-mismatch/k25",
 }
 """Short names and the configuration they stand for."""
 
@@ -59,6 +83,8 @@ DESCRIPTIONS: dict[str, str] = {
     "cartpole-band/k25": "the elastic band",
     "cartpole-band/k50": "the elastic band",
     "cartpole-band/k120": "the elastic band",
+    "pendulum-mismatch/k100": "the spring and friction; wrong mass (-25 %) and length (+20 %)",
+    "cartpole-mismatch/k25": "the band and friction; wrong masses (+25 %, -20 %), length (+20 %)",
 }
 """What the simplified model of each named system leaves out."""
 
@@ -93,6 +119,7 @@ def get_system(name: str, **overrides) -> System | UserSystem:
             f"unknown parameter(s) {', '.join(unknown)} for {canonical}; known: {', '.join(fields)}"
         )
     config = dataclasses.replace(base, **overrides)
+    model_error = MODEL_ERRORS.get(canonical, ())
     if overrides:
         canonical += "(" + ", ".join(f"{k}={v!r}" for k, v in sorted(overrides.items())) + ")"
-    return System(canonical, config)
+    return System(canonical, config, model_error)

@@ -3,8 +3,10 @@
 The *real* system is reachable only through :meth:`System.real_rollout`, the
 call a hardware driver would answer: a policy goes in, observed states and
 applied controls come out. The *simplified* model is the same system with the
-stiffness ``k`` set to 0 (no spring, no band), every other parameter equal; it
-is given in closed form as the pure JAX function :meth:`System.simplified_step`.
+stiffness ``k`` set to 0 (no spring, no band) and, for a system with a model
+error (:attr:`System.model_error`, the ``*-mismatch`` configurations), some
+physical parameters replaced by wrong values; every other parameter is equal.
+It is given in closed form as the pure JAX function :meth:`System.simplified_step`.
 """
 
 from __future__ import annotations
@@ -43,10 +45,14 @@ class System:
     Attributes:
         name: the named configuration it came from (overrides appended).
         config: a :class:`PendulumSpringConfig` or :class:`CartPoleBandConfig`.
+        model_error: ``(field, value)`` pairs: physical parameters (a field of
+            the config's ``PHYSICAL_FIELDS``) that the simplified model has
+            wrong, e.g. ``(("m", 0.75), ("b", 0.0))``; empty: only ``k`` differs.
     """
 
     name: str
     config: Config
+    model_error: tuple[tuple[str, float], ...] = ()
     physics: Physics = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -54,6 +60,14 @@ class System:
         if physics is None:
             raise ConfigError(f"config must be one of {sorted(c.__name__ for c in _PHYSICS)}")
         object.__setattr__(self, "physics", physics)
+        allowed = type(self.config).PHYSICAL_FIELDS
+        for name, _ in self.model_error:
+            if name not in allowed:
+                raise ConfigError(
+                    f"model_error names {name!r}; the simplified model's wrong parameters "
+                    f"must be among {', '.join(allowed)}"
+                )
+        self.simplified_config  # noqa: B018  (validates the wrong values now)
 
     # ---- shapes and names -------------------------------------------------
     @property
@@ -167,8 +181,9 @@ class System:
     # ---- simplified model ------------------------------------------------------
     @cached_property
     def simplified_config(self) -> Config:
-        """The configuration of the simplified model: this one with ``k = 0``."""
-        return dataclasses.replace(self.config, k=0.0)
+        """The configuration of the simplified model: this one with ``k = 0``
+        and the :attr:`model_error` values (validated like any config)."""
+        return dataclasses.replace(self.config, k=0.0, **dict(self.model_error))
 
     def simplified_step(self, x: jax.Array, u: jax.Array) -> jax.Array:
         """One control period of the simplified model (pure JAX).
