@@ -111,8 +111,8 @@ def test_model_error_is_validated():
 
 
 def test_overrides_change_the_real_system_and_keep_the_model_error():
-    s = get_system("pendulum-mismatch/k100", b=0.2)
-    assert s.config.b == 0.2 and s.simplified_config.b == 0.0
+    s = get_system("pendulum-mismatch/k100", b=0.3)
+    assert s.config.b == 0.3 and s.simplified_config.b == 0.0
     assert s.model_error == get_system("pendulum-mismatch/k100").model_error
 
 

@@ -123,7 +123,7 @@ SUITES: dict[str, Suite] = {
         "mismatch",
         ("pendulum-mismatch/k100", "cartpole-mismatch/k25"),
         "model mismatch: the thesis' k100 pendulum and k25 cart-pole, whose simplified models "
-        "also have masses and lengths 20-25 % off and no friction, default settings",
+        "also have masses and lengths 25-30 % off and no friction, default settings",
     ),
     "quick": Suite(
         "quick",

@@ -22,13 +22,14 @@ The ``*-mismatch`` configurations (issue 7's model-mismatch suite) are what
 real robots look like: besides the missing spring or band, the simplified
 model has wrong masses and lengths and no friction (:data:`MODEL_ERRORS`).
 ``pendulum-mismatch/k100`` is ``pendulum-spring/k100`` with pivot friction
-b = 0.1 N m s (PILCO's is 0.01); its simplified model has m = 0.75 kg (real
-1, -25 %), l = 1.2 m (real 1, +20 %), b = 0. ``cartpole-mismatch/k25`` is
-``cartpole-band/k25`` whose simplified model has m_cart = 0.625 kg (real 0.5,
-+25 %), m_pole = 0.4 kg (real 0.5, -20 %), l = 0.6 m (real 0.5, +20 %), b = 0
-(real 0.1 N s/m).
-A name of the form ``path/to/file.py:factory`` or ``package.module:factory``
-is a user system (:mod:`simpilco.systems.custom`).
+b = 0.2 N m s (PILCO's is 0.01); its simplified model has m = 1.3 kg (real 1,
++30 %), l = 0.75 m (real 1, -25 %), b = 0. The CMA-ES policy found on that
+model succeeded in none of 10 real rollouts (measured, seed 0); a milder
+candidate (m -25 %, l +20 %, real b = 0.1) was dropped because its policy
+succeeded in 9 of 10. ``cartpole-mismatch/k25`` is ``cartpole-band/k25``
+whose simplified model has m_cart = 0.65 kg (real 0.5, +30 %), m_pole =
+0.375 kg (real 0.5, -25 %), l = 0.625 m (real 0.5, +25 %), b = 0 (real 0.1
+N s/m).
 """
 
 from __future__ import annotations
@@ -54,14 +55,14 @@ NAMED: dict[str, Config] = {
     "cartpole-band/k25": _C(k=25.0, u_max=10.0, dt=0.1, duration=4.0),
     "cartpole-band/k50": _C(k=50.0, u_max=15.0, dt=0.1, duration=4.0),
     "cartpole-band/k120": _C(k=120.0, u_max=15.0, dt=0.05, duration=4.0),
-    "pendulum-mismatch/k100": _P(k=100.0, b=0.1, u_max=5.0, dt=0.1, duration=4.0),
+    "pendulum-mismatch/k100": _P(k=100.0, b=0.2, u_max=5.0, dt=0.1, duration=4.0),
     "cartpole-mismatch/k25": _C(k=25.0, u_max=10.0, dt=0.1, duration=4.0),
 }
 """Every named configuration (of the real system)."""
 
 MODEL_ERRORS: dict[str, tuple[tuple[str, float], ...]] = {
-    "pendulum-mismatch/k100": (("m", 0.75), ("l", 1.2), ("b", 0.0)),
-    "cartpole-mismatch/k25": (("m_cart", 0.625), ("m_pole", 0.4), ("l", 0.6), ("b", 0.0)),
+    "pendulum-mismatch/k100": (("m", 1.3), ("l", 0.75), ("b", 0.0)),
+    "cartpole-mismatch/k25": (("m_cart", 0.65), ("m_pole", 0.375), ("l", 0.625), ("b", 0.0)),
 }
 """Named configuration -> the parameters its simplified model has wrong
 (:attr:`~simpilco.systems.system.System.model_error`); absent: none."""
@@ -83,8 +84,8 @@ DESCRIPTIONS: dict[str, str] = {
     "cartpole-band/k25": "the elastic band",
     "cartpole-band/k50": "the elastic band",
     "cartpole-band/k120": "the elastic band",
-    "pendulum-mismatch/k100": "the spring and friction; wrong mass (-25 %) and length (+20 %)",
-    "cartpole-mismatch/k25": "the band and friction; wrong masses (+25 %, -20 %), length (+20 %)",
+    "pendulum-mismatch/k100": "the spring and friction; wrong mass (+30 %) and length (-25 %)",
+    "cartpole-mismatch/k25": "the band and friction; wrong masses (+30 %, -25 %), length (+25 %)",
 }
 """What the simplified model of each named system leaves out."""
 
