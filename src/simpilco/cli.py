@@ -114,7 +114,13 @@ def _run_systems(args: argparse.Namespace) -> int:
             table.add_row(s.name, *cells, str(s.horizon), DESCRIPTIONS[s.name])
         console.print(table)
         shared = ", ".join(f"{f}={_fmt(value[f][0])}" for f in fields if f not in columns)
-        console.print(f"every {family} system also has: {shared}\n", highlight=False, markup=False)
+        console.print(f"every {family} system also has: {shared}", highlight=False, markup=False)
+        for s in members:
+            if s.model_error:
+                wrong = ", ".join(f"{f}={_fmt(v)}" for f, v in s.model_error)
+                line = f"simplified model of {s.name}: {wrong}"
+                console.print(line, highlight=False, markup=False)
+        console.print()
     aliases = ", ".join(f"{a} = {t}" for a, t in ALIASES.items())
     console.print(f"aliases: {aliases}", highlight=False, markup=False)
     console.print(

@@ -84,8 +84,8 @@ DESCRIPTIONS: dict[str, str] = {
     "cartpole-band/k25": "the elastic band",
     "cartpole-band/k50": "the elastic band",
     "cartpole-band/k120": "the elastic band",
-    "pendulum-mismatch/k100": "the spring and friction; wrong mass (+30 %) and length (-25 %)",
-    "cartpole-mismatch/k25": "the band and friction; wrong masses (+30 %, -25 %), length (+25 %)",
+    "pendulum-mismatch/k100": "the spring, friction; m, l wrong",
+    "cartpole-mismatch/k25": "the band, friction; masses, l wrong",
 }
 """What the simplified model of each named system leaves out."""
 
