@@ -18,6 +18,7 @@ Usage::
     .venv/bin/python benchmarks/engine.py --quick         # fewer repeats
     .venv/bin/python benchmarks/engine.py --cases pendulum,cartpole
     .venv/bin/python benchmarks/engine.py --profile       # + where the time goes
+    .venv/bin/python benchmarks/engine.py --scaling       # cart-pole J against n and H
 
 Training data are synthetic (random states and controls, a smooth
 pendulum/cart-pole-like target), hyperparameters PILCO's initial ones
@@ -355,6 +356,38 @@ def profile_case(p: dict, H: int, repeats: int, J_ms: float, G_ms: float) -> dic
     }
 
 
+SCALING_N = (100, 200, 400, 800)  # at H = 40
+SCALING_H = (20, 40, 80)  # at n = 400
+
+
+def _slope(xs, ys) -> float:
+    """Least-squares slope of log(ys) against log(xs): the measured exponent."""
+    return float(np.polyfit(np.log(xs), np.log(ys), 1)[0])
+
+
+def scaling(repeats: int) -> dict:
+    """Median ms of J for the cart-pole case (4 outputs, 10 centres) over the number
+    of training points at H = 40 and over the horizon at n = 400, with the fitted
+    exponents (the issue's bound: at most 2 in n, at most 1 in H)."""
+
+    def j_ms(n: int, H: int) -> float:
+        p = build("cartpole", n, H, 10)
+        args = (p["params"], p["gp"], p["cost"], p["init"], p["reference"])
+        return _median_ms(lambda: expected_return(p["policy"], *args, angles=p["angles"]), repeats)[
+            0
+        ]
+
+    by_n = {n: j_ms(n, 40) for n in SCALING_N}
+    by_H = {H: j_ms(400, H) for H in SCALING_H}
+    return {
+        "J_ms_by_n_at_H40": by_n,
+        "J_ms_by_H_at_n400": by_H,
+        "exponent_n": _slope(list(by_n), list(by_n.values())),
+        "exponent_n_upper_half": _slope(SCALING_N[-2:], [by_n[n] for n in SCALING_N[-2:]]),
+        "exponent_H": _slope(list(by_H), list(by_H.values())),
+    }
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="3 repeats instead of 10")
@@ -363,6 +396,9 @@ def main(argv=None) -> int:
         "--cases", default=",".join(CASES), help=f"comma-separated subset of {','.join(CASES)}"
     )
     parser.add_argument("--profile", action="store_true", help="add the time breakdown")
+    parser.add_argument(
+        "--scaling", action="store_true", help="only the growth of J's time with n and H"
+    )
     args = parser.parse_args(argv)
     names = [c.strip() for c in args.cases.split(",") if c.strip()]
     unknown = [c for c in names if c not in CASES]
@@ -372,7 +408,7 @@ def main(argv=None) -> int:
     machine_cache: dict = {}
     results = {}
     load_before = os.getloadavg()
-    for name in names:
+    for name in [] if args.scaling else names:
         print(f"[engine benchmark] {name} ...", file=sys.stderr, flush=True)
         t0 = time.perf_counter()
         results[name] = run_case(name, repeats, args.profile, machine_cache)
@@ -395,6 +431,10 @@ def main(argv=None) -> int:
         },
         "cases": results,
     }
+    if args.scaling:
+        print("[engine benchmark] scaling ...", file=sys.stderr, flush=True)
+        report["scaling"] = scaling(repeats)
+        report["machine"]["load_average_after"] = list(os.getloadavg())
     print(json.dumps(report, indent=2))
     return 0
 

@@ -13,6 +13,7 @@ import json
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from tiny_budgets import BUDGET_ARGS
 
 from simpilco.cli import main
 from simpilco.errors import ConfigError
@@ -63,10 +64,7 @@ def make_system(stiffness=4.0, horizon=10):
     )
 """
 
-TINY_CLI = [
-    "--policy-iterations", "3", "--gp-iterations", "10", "--gp-restarts", "0",
-    "--n-centres", "4", "--cma-generations", "3", "--cma-popsize", "6", "--no-plots", "--quiet",
-]  # fmt: skip
+TINY_CLI = [*BUDGET_ARGS, "--quiet"]  # a user system has no duration to shorten
 
 
 @pytest.fixture

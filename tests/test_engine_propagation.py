@@ -11,7 +11,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from jax.flatten_util import ravel_pytree
+from gradient_check import assert_matches_central_differences
 
 import simpilco  # noqa: F401  (float64)
 from simpilco.engine import (
@@ -160,22 +160,13 @@ def test_gradient_matches_central_differences(system, policy_kind, reference):
         np.testing.assert_allclose(float(J), float(J_plain), rtol=1e-12)
     assert 0.0 < float(J) < GRAD_HORIZON
 
-    flat, unravel = ravel_pytree(p.params)
-    g, _ = ravel_pytree(grad)
-    flat, g = np.asarray(flat), np.asarray(g)
-    assert g.shape == flat.shape and np.all(np.isfinite(g))
-    assert np.max(np.abs(g)) > 1e-3, "gradient is trivially zero; the check would be vacuous"
-    rng = np.random.default_rng(GRAD_CASES.index((system, policy_kind, reference)))
-    idx = rng.choice(flat.size, size=min(10, flat.size), replace=False)
-    floor = 1e-8 * (1.0 + np.max(np.abs(g)))
-    for i in idx:
-        h = 1e-5 * max(1.0, abs(flat[i]))
-        e = np.zeros_like(flat)
-        e[i] = h
-        jp = float(value_and_grad(unravel(jnp.asarray(flat + e)), *args)[0])
-        jm = float(value_and_grad(unravel(jnp.asarray(flat - e)), *args)[0])
-        fd = (jp - jm) / (2.0 * h)
-        assert abs(fd - g[i]) <= 1e-5 * abs(g[i]) + floor, (i, fd, g[i])
+    assert_matches_central_differences(
+        lambda params: value_and_grad(params, *args)[0],
+        p.params,
+        grad,
+        n_checks=10,
+        seed=GRAD_CASES.index((system, policy_kind, reference)),
+    )
 
 
 # ----------------------------------------------------------------------------- PSD

@@ -16,7 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from jax.flatten_util import ravel_pytree
+from gradient_check import assert_matches_central_differences
 from test_engine_moments import (
     N_SAMPLES,
     assert_mc_close,
@@ -335,19 +335,10 @@ def test_gradient_matches_central_differences(method, policy_kind):
         np.testing.assert_allclose(float(J), float(J_plain), rtol=1e-12)
     assert 0.0 < float(J) < GRAD_HORIZON
 
-    flat, unravel = ravel_pytree(p.params)
-    g = np.asarray(ravel_pytree(grad)[0])
-    flat = np.asarray(flat)
-    assert np.all(np.isfinite(g)) and np.max(np.abs(g)) > 1e-3
-    idx = np.random.default_rng(GRAD_CASES.index((method, policy_kind))).choice(
-        flat.size, size=min(8, flat.size), replace=False
+    assert_matches_central_differences(
+        lambda params: value_and_grad(params, *args)[0],
+        p.params,
+        grad,
+        n_checks=8,
+        seed=GRAD_CASES.index((method, policy_kind)),
     )
-    floor = 1e-8 * (1.0 + np.max(np.abs(g)))
-    for i in idx:
-        h = 1e-5 * max(1.0, abs(flat[i]))
-        e = np.zeros_like(flat)
-        e[i] = h
-        jp = float(value_and_grad(unravel(jnp.asarray(flat + e)), *args)[0])
-        jm = float(value_and_grad(unravel(jnp.asarray(flat - e)), *args)[0])
-        fd = (jp - jm) / (2.0 * h)
-        assert abs(fd - g[i]) <= 1e-5 * abs(g[i]) + floor, (i, fd, g[i])

@@ -9,23 +9,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from tiny_budgets import TINY
 
 from simpilco.engine import dynamics_features
 from simpilco.learners import learn
 from simpilco.learners.residual import ResidualFrame
 from simpilco.systems import get_system
-
-TINY = dict(
-    system_overrides={"duration": 1.0},
-    policy_iterations=3,
-    gp_iterations=10,
-    gp_restarts=0,
-    n_centres=4,
-    cma_generations=4,
-    cma_popsize=6,
-    plots=False,
-    quiet=True,
-)
 
 
 def _known_residual(x, u):

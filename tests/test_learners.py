@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tiny_budgets import BUDGET_ARGS, TINY
 
 from simpilco.cli import main
 from simpilco.errors import ConfigError
@@ -25,22 +26,7 @@ from simpilco.learners import LearnerConfig, RunDirectory, learn, resume
 from simpilco.learners.loop import gp_padding
 from simpilco.systems import System
 
-TINY = dict(
-    system_overrides={"duration": 1.0},
-    policy_iterations=3,
-    gp_iterations=10,
-    gp_restarts=0,
-    n_centres=4,
-    cma_generations=4,
-    cma_popsize=6,
-    plots=False,
-    quiet=True,
-)
-TINY_CLI = [
-    "--set", "duration=1.0", "--policy-iterations", "3", "--gp-iterations", "10",
-    "--gp-restarts", "0", "--n-centres", "4", "--cma-generations", "4",
-    "--cma-popsize", "6", "--no-plots",
-]  # fmt: skip
+TINY_CLI = ["--set", "duration=1.0", *BUDGET_ARGS]
 
 REQUIRED_SUMMARY = {
     "learner", "system", "seed", "success", "rollouts_to_success", "learning_iterations",

@@ -98,8 +98,16 @@ def _moments(inputs, beta, log_l, log_sf, mean, cov, pair_weights, model_varianc
     # Checkpointed: the backward pass recomputes each pair's n x n exponentials
     # rather than storing and re-reading them, which is faster on this CPU
     # (cart-pole gradient at n = 280: 270 ms with, 408 ms without).
-    second = jax.vmap(jax.checkpoint(_pair_second_moment), in_axes=(None, 0, 0, 0, 0, None, 0))(
-        nu, log_l[pa], log_sf[pa], log_l[pb], log_sf[pb], cov, pair_weights
+    pair = jax.checkpoint(_pair_second_moment)
+    # One pair after the other (unrolled, at most E(E+1)/2 = 10 for the
+    # cart-pole): a vmapped pass forms all pairs' n x n exponents at once and
+    # falls out of cache as n grows (cart-pole, per call: n = 400 4.5 ms
+    # vmapped, 3.8 ms unrolled; n = 800 41 ms vmapped, 8.4 ms unrolled).
+    second = jnp.stack(
+        [
+            pair(nu, log_l[a], log_sf[a], log_l[b], log_sf[b], cov, pair_weights[k])
+            for k, (a, b) in enumerate(zip(pa.tolist(), pb.tolist(), strict=True))
+        ]
     )
     S = jnp.zeros((E, E), dtype=mean.dtype).at[pa, pb].set(second)
     S = S + jnp.triu(S, 1).T
