@@ -126,6 +126,12 @@ def test_mismatch_suite_runs_the_systems_with_a_wrong_simplified_model(tmp_path)
     assert all(get_system(name).model_error for name in systems)
 
 
+def test_baselines_suite_is_pilco_on_pilcos_own_systems(tmp_path):
+    runs = BenchmarkSettings.resolve("baselines", seeds=2, out=tmp_path / "b").runs()
+    assert {(r.learner, r.system) for r in runs} == {("pilco", "pendulum"), ("pilco", "cartpole")}
+    assert len(runs) == 4
+
+
 def test_a_subset_of_systems_runs_only_those(tmp_path):
     settings = BenchmarkSettings.resolve(
         "thesis", systems="cartpole-band/k25,pendulum-spring/k100", seeds=2, out=tmp_path
@@ -158,7 +164,7 @@ def test_bad_settings_name_the_option_and_its_range(options, message):
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["--suite", "nope"], "--suite must be one of thesis, mismatch, quick, got 'nope'"),
+        (["--suite", "nope"], "one of thesis, mismatch, baselines, quick, got 'nope'"),
         (["--quick", "--suite", "thesis"], "cannot be combined with --suite thesis"),
         (["--seeds", "-1"], "--seeds must be an integer >= 1, got -1"),
         (["--wall-budget", "-5"], "--wall-budget must be a number of seconds > 0"),

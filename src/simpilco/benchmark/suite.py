@@ -6,7 +6,9 @@ The ``thesis`` suite is the thesis' chapter 4: the pendulum with a spring at
 ``difference`` and ``residual``. ``mismatch`` is issue 7's model-mismatch
 suite: a pendulum and a cart-pole whose simplified models also have wrong
 masses and lengths and no friction
-(:data:`~simpilco.systems.registry.MODEL_ERRORS`). ``quick`` is a small
+(:data:`~simpilco.systems.registry.MODEL_ERRORS`). ``baselines`` is
+PILCO's own pendulum and cart-pole (k = 0), learned by ``pilco``, to compare
+with published PILCO results. ``quick`` is a small
 subset with tiny budgets that checks the whole pipeline in a few minutes; its
 numbers mean nothing.
 
@@ -124,6 +126,13 @@ SUITES: dict[str, Suite] = {
         ("pendulum-mismatch/k100", "cartpole-mismatch/k25"),
         "model mismatch: the thesis' k100 pendulum and k25 cart-pole, whose simplified models "
         "also have masses and lengths 25-30 % off and no friction, default settings",
+    ),
+    "baselines": Suite(
+        "baselines",
+        ("pendulum", "cartpole"),
+        "PILCO's pendulum and cart-pole swing-ups (k = 0), learned by pilco, for comparison "
+        "with published PILCO results",
+        learners=("pilco",),
     ),
     "quick": Suite(
         "quick",
