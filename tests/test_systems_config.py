@@ -179,3 +179,15 @@ def test_config_classes_validate_on_direct_construction_too():
 def test_shortest_allowed_horizon_is_one_step():
     s = get_system("pendulum", duration=0.1)
     assert s.horizon == 1
+
+
+def test_a_model_error_changes_the_simplified_dynamics_not_the_real_ones():
+    wrong = get_system("pendulum-mismatch/k100")
+    right = System("same real system, exact parameters", wrong.config)
+    x, u = np.array([1.0, 2.0]), np.array([0.5])
+    assert not np.allclose(wrong.simplified_step(x, u), right.simplified_step(x, u))
+    # the real system is the same: same energy, same rollout from the same seed
+    np.testing.assert_array_equal(wrong.energy(x), right.energy(x))
+    a = wrong.real_rollout(lambda s: np.zeros(1), seed=3)
+    b = right.real_rollout(lambda s: np.zeros(1), seed=3)
+    np.testing.assert_array_equal(a.states, b.states)
