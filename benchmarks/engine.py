@@ -414,6 +414,10 @@ def main(argv=None) -> int:
         results[name] = run_case(name, repeats, args.profile, machine_cache)
         results[name]["case_wall_s"] = time.perf_counter() - t0
         results[name]["load_average_1min_after"] = os.getloadavg()[0]
+    extra = {}
+    if args.scaling:
+        print("[engine benchmark] scaling ...", file=sys.stderr, flush=True)
+        extra["scaling"] = scaling(repeats)
     report = {
         "benchmark": "simpilco.engine expected_return / expected_return_and_grad",
         "command": "python benchmarks/engine.py " + " ".join(argv or sys.argv[1:]),
@@ -430,11 +434,8 @@ def main(argv=None) -> int:
             "load_average_after": list(os.getloadavg()),
         },
         "cases": results,
+        **extra,
     }
-    if args.scaling:
-        print("[engine benchmark] scaling ...", file=sys.stderr, flush=True)
-        report["scaling"] = scaling(repeats)
-        report["machine"]["load_average_after"] = list(os.getloadavg())
     print(json.dumps(report, indent=2))
     return 0
 
