@@ -288,12 +288,14 @@ def _tiny_gp(n_inputs: int = 3):
     return posterior(make_data(X, np.zeros((10, 2))), hyper)
 
 
-def test_zero_gp_reduces_to_linearised_simplified_model():
-    """With a GP that predicts ~0 the prediction over H = 6 steps is the plain
-    linearised propagation of ``f`` (written out here independently):
-    ``m' = f(m_z)``, ``S' = A S_z A^T``, ``z = [x, u]`` from the policy's moments."""
+@pytest.mark.parametrize("gp_kind", ["tiny", "none"])
+def test_zero_gp_reduces_to_linearised_simplified_model(gp_kind):
+    """With a GP that predicts ~0, or none (``g = 0``), the prediction over H = 6
+    steps is the plain linearised propagation of ``f`` (written out here
+    independently): ``m' = f(m_z)``, ``S' = A S_z A^T``, ``z = [x, u]`` from the
+    policy's moments."""
     p = make_problem("pendulum", "linear")
-    gp = _tiny_gp(4)  # features (dphi, u, sin phi, cos phi)
+    gp = _tiny_gp(4) if gp_kind == "tiny" else None  # features (dphi, u, sin phi, cos phi)
     H = 6
     pred = predict_trajectory_residual(
         p.policy, p.params, gp, p.cost, p.init, pendulum_step, H, p.angles

@@ -5,8 +5,14 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from simpilco.engine import RBFPolicy
-from simpilco.learners.initial_policy import anchored_cma, plain_cma, simplified_rollout
+from simpilco.engine import Gaussian, RBFPolicy, SaturatingCost
+from simpilco.engine.residual import expected_return_residual
+from simpilco.learners.initial_policy import (
+    anchored_cma,
+    plain_cma,
+    refine_under_propagation,
+    simplified_rollout,
+)
 from simpilco.systems import get_system
 
 
@@ -17,6 +23,13 @@ def _policy(system, n_centres):
         u_max=float(system.u_max),
         angle_indices=tuple(system.angle_indices),
         n_centres=n_centres,
+    )
+
+
+def _cost(system):
+    spec = system.cost
+    return SaturatingCost(
+        jnp.asarray(spec.tip_matrix), jnp.asarray(spec.target), jnp.asarray(spec.width)
     )
 
 
@@ -77,3 +90,35 @@ def test_plain_search_is_deterministic_and_lowers_the_cost():
     start_states, _ = simplified_rollout(system, policy, start, x0)
     start_cost = float(np.sum(system.cost_of(np.asarray(start_states))[1:]))
     assert runs[0].cost <= start_cost + 1e-9
+
+
+def test_refinement_lowers_the_propagated_cost_and_keeps_its_reference():
+    """L-BFGS on J_f (the simplified model under linearised Gaussian propagation):
+    J_f falls, the reported J_f is J_f of the returned theta (recomputed), and
+    the reference is the returned theta's deterministic simplified rollout."""
+    system = get_system("pendulum", duration=1.5)
+    policy = _policy(system, 5)
+    start = policy.init_params(0, system.init_mean, system.init_cov)
+    found = plain_cma(system, policy, start, seed=1, sigma=0.5, popsize=8, generations=3)
+    refined = refine_under_propagation(system, policy, found, iterations=15)
+    assert refined.J_after < refined.J_before
+    assert 0 < refined.iterations <= 15
+    _, unravel = jax.flatten_util.ravel_pytree(start)
+    params = unravel(jnp.asarray(refined.policy.theta))
+    init = Gaussian(jnp.asarray(system.init_mean), jnp.asarray(system.init_cov))
+    J = expected_return_residual(
+        policy,
+        params,
+        None,
+        _cost(system),
+        init,
+        system.simplified_step,
+        system.horizon,
+        tuple(system.angle_indices),
+    )
+    np.testing.assert_allclose(float(J), refined.J_after, rtol=1e-10)
+    states, controls = simplified_rollout(system, policy, params, jnp.asarray(system.init_mean))
+    np.testing.assert_allclose(refined.policy.states, np.asarray(states), rtol=1e-12)
+    np.testing.assert_allclose(refined.policy.controls, np.asarray(controls), rtol=1e-12)
+    assert refined.policy.cost == pytest.approx(float(system.cost_of(np.asarray(states))[1:].sum()))
+    assert refined.policy.seconds >= found.seconds + refined.seconds - 1e-6

@@ -12,6 +12,7 @@ TINY_BUDGETS = dict(
     n_centres=4,
     cma_generations=4,
     cma_popsize=6,
+    cma_refine_iterations=3,
 )
 TINY = dict(system_overrides={"duration": 1.0}, **TINY_BUDGETS, plots=False, quiet=True)
 BUDGET_ARGS = [

@@ -213,6 +213,7 @@ def _configure_learn(p: argparse.ArgumentParser) -> None:
         "gp_iterations",
         "cma_popsize",
         "cma_generations",
+        "cma_refine_iterations",
     ):
         p.add_argument(
             "--" + name.replace("_", "-"),
@@ -293,6 +294,7 @@ def _run_learn(args: argparse.Namespace) -> int:
             "gp_iterations",
             "cma_popsize",
             "cma_generations",
+            "cma_refine_iterations",
             "cma_sigma",
             "cma_anchor",
             "residual_moments",

@@ -152,9 +152,12 @@ def _step(policy, angles, prepared, gp: GPPosterior, mean, cov, ref_x, ref_u):
 _RESIDUAL_BUDGET_BYTES = 256 * 2**20
 
 
-def _needs_checkpoint(gp: GPPosterior, reference: Reference) -> bool:
+def _needs_checkpoint(gp: GPPosterior | None, reference: Reference) -> bool:
     """Recompute each step in the backward pass when storing its ``n x n``
-    kernel products for the whole horizon would exceed 256 MiB."""
+    kernel products for the whole horizon would exceed 256 MiB (never
+    without a GP)."""
+    if gp is None:
+        return False
     pairs, n, _ = gp.pair_weights.shape
     horizon = reference.controls.shape[0]
     return pairs * n * n * horizon * 8 > _RESIDUAL_BUDGET_BYTES

@@ -223,7 +223,10 @@ def residual_moments(
 def _step(policy, angles, prepared, gp, mean, cov, ref_x, ref_u, *, simplified, method):
     """:func:`~simpilco.engine.propagation.scan_prediction`'s step for the residual model."""
     z_mean, z_cov, u = state_control_moments(policy, prepared, mean, cov, ref_x, ref_u)
-    nxt = residual_moments(simplified, gp, z_mean, z_cov, angles, method)
+    if gp is None:  # g = 0: the simplified model alone
+        nxt = _simplified_moments(simplified, z_mean, z_cov, mean.shape[0], method)
+    else:
+        nxt = residual_moments(simplified, gp, z_mean, z_cov, angles, method)
     return nxt.mean, nxt.cov, u
 
 
@@ -255,7 +258,8 @@ def predict_trajectory_residual(
             or :class:`~simpilco.engine.policies.LinearPolicy`).
         params: its parameters ``theta``.
         gp: residual GP on ``dynamics_features`` inputs, ``D`` outputs
-            (``x_{t+1} - f(x_t, u_t)``).
+            (``x_{t+1} - f(x_t, u_t)``), or ``None`` for ``g = 0`` (the
+            simplified model alone, as the initial policy's refinement uses it).
         cost: the saturating cost of the state.
         init: Gaussian over ``x_0``.
         simplified: the simplified model ``f(x, u)`` (static, hashable: a

@@ -46,6 +46,11 @@ class LearnerConfig:
             the policy's centres to the goal LQR and search only the rest
             (:mod:`simpilco.learners.initial_policy`); ``False``: plain CMA-ES
             on every policy parameter, as in the thesis.
+        cma_refine_iterations: ``difference`` and ``residual``: L-BFGS iterations
+            that refine the CMA-ES policy on its expected cost under the
+            Gaussian propagation of the simplified model
+            (:func:`~simpilco.learners.initial_policy.refine_under_propagation`);
+            0 keeps the CMA-ES policy as it is (the thesis).
         residual_moments: ``residual``: how the state distribution is pushed
             through the simplified model, ``"linearise"`` (about the mean) or
             ``"unscented"`` (:mod:`simpilco.engine.residual`).
@@ -68,6 +73,7 @@ class LearnerConfig:
     cma_popsize: int = 40
     cma_generations: int = 900
     cma_anchor: bool = True
+    cma_refine_iterations: int = 200
     residual_moments: str = "linearise"
     plots: bool = True
 
@@ -86,6 +92,7 @@ class LearnerConfig:
         _at_least(self, "gp_iterations", 1)
         _at_least(self, "cma_popsize", 0)
         _at_least(self, "cma_generations", 1)
+        _at_least(self, "cma_refine_iterations", 0)
         if not isinstance(self.seed, int) or self.seed < 0:
             raise ConfigError(f"seed must be an integer >= 0, got {self.seed!r}")
         if self.residual_moments not in RESIDUAL_METHODS:

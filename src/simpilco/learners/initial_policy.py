@@ -30,13 +30,32 @@ states ``x_j`` near the goal, weighted least squares gives
                = a - B t_s,
 
 so a candidate ``t_s`` determines the whole policy.
+
+**Refinement** (:func:`refine_under_propagation`, not in the thesis). CMA-ES
+scores deterministic rollouts, so it can return a policy whose rollouts
+succeed from every start it tried while the Gaussian propagation the
+learners predict with calls it a failure: on ``cartpole-band/k25`` the
+CMA-ES policy's simplified-model cost is 8.4 (median of 30 noisy rollouts
+from random starts, all 30 successes), but its expected cost under the
+linearised propagation of ``N(mu_0, S_0)`` through the same model is 36
+of 40. L-BFGS started there sees a flat, pessimistic ``J`` and stays. So
+the CMA-ES result is refined by L-BFGS on
+
+.. math::  J_f(\\theta) = \\sum_{t=1}^H \\mathbb{E}[c(x_t)], \\qquad
+           x_{t+1} = f(x_t, \\pi_\\theta(x_t)),\\ x_0 \\sim \\mathcal N(\\mu_0, \\Sigma_0),
+
+the residual model's propagation (:mod:`simpilco.engine.residual`) with
+``g = 0``. On that cart-pole 200 iterations (10 s) take ``J_f`` from 36 to
+7.5, and the refined policy's 30 rollouts cost 7.6 (28 successes): the
+prediction now matches the rollouts. The refined policy is kept only if
+``J_f`` fell.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import jax
 import jax.numpy as jnp
@@ -44,13 +63,21 @@ import numpy as np
 import scipy.linalg
 from jax.flatten_util import ravel_pytree
 
-from simpilco.engine import RBFParams, RBFPolicy, SaturatingCost, cost
+from simpilco.engine import Gaussian, RBFParams, RBFPolicy, SaturatingCost, cost
 from simpilco.engine.policies import RBF_NOISE_STD, RBF_SIGNAL_STD, squash
+from simpilco.engine.residual import expected_return_residual_and_grad
 from simpilco.engine.trig import features
-from simpilco.learners.optimisers import cmaes
+from simpilco.learners.optimisers import cmaes, lbfgs
 from simpilco.systems.rollout import Rollout
 
-__all__ = ["InitialPolicy", "anchored_cma", "plain_cma", "simplified_rollout"]
+__all__ = [
+    "InitialPolicy",
+    "Refinement",
+    "anchored_cma",
+    "plain_cma",
+    "refine_under_propagation",
+    "simplified_rollout",
+]
 
 _LQR_R = 0.1
 """Control weight of the goal LQR (the state weight is the cost's Hessian)."""
@@ -336,3 +363,82 @@ def anchored_cma(
         if best_key is None or key < best_key:
             best_key, best_flat = key, flat
     return _finish(system, policy, unravel, best_flat, started, used, evaluations, runs)
+
+
+@dataclass(frozen=True)
+class Refinement:
+    """Result of :func:`refine_under_propagation`.
+
+    Attributes:
+        policy: the refined :class:`InitialPolicy` (the input one if ``J_f`` did not fall;
+            its ``seconds`` include the refinement).
+        J_before, J_after: ``J_f`` of the CMA-ES policy and of the one kept.
+        iterations: L-BFGS iterations made.
+        seconds: wall time of the refinement.
+    """
+
+    policy: InitialPolicy
+    J_before: float
+    J_after: float
+    iterations: int
+    seconds: float
+
+
+def refine_under_propagation(
+    system,
+    policy: RBFPolicy,
+    found: InitialPolicy,
+    *,
+    iterations: int,
+    method: str = "linearise",
+    seed: int = 0,
+    callback: Callable[[int, float], None] | None = None,
+) -> Refinement:
+    """L-BFGS on ``J_f`` (module docstring, **Refinement**) from the CMA-ES policy ``found``."""
+    started = time.perf_counter()
+    template = policy.init_params(0, system.init_mean, system.init_cov)
+    _, unravel = ravel_pytree(template)
+    init = Gaussian(
+        jnp.asarray(system.init_mean, dtype=float), jnp.asarray(system.init_cov, dtype=float)
+    )
+    saturating = _saturating_cost(system)
+    horizon, angles = int(system.horizon), tuple(system.angle_indices)
+
+    def value_and_grad(flat):
+        J, grad = expected_return_residual_and_grad(
+            policy,
+            unravel(jnp.asarray(flat)),
+            None,
+            saturating,
+            init,
+            system.simplified_step,
+            horizon,
+            angles,
+            method,
+        )
+        return float(J), np.asarray(ravel_pytree(grad)[0])
+
+    before = value_and_grad(found.theta)[0]
+    opt = lbfgs(
+        value_and_grad,
+        np.asarray(found.theta),
+        max_iterations=iterations,
+        restarts=1,
+        seed=seed,
+        callback=callback,
+    )
+    seconds = time.perf_counter() - started
+    if not opt.value < before:
+        kept = replace(found, seconds=found.seconds + seconds)
+        return Refinement(kept, before, before, opt.iterations, seconds)
+    refined = _finish(  # its seconds: the search's and the refinement's
+        system,
+        policy,
+        unravel,
+        opt.x,
+        started - found.seconds,
+        found.generations,
+        found.evaluations,
+        found.runs,
+    )
+    return Refinement(refined, before, float(opt.value), opt.iterations, seconds)

@@ -46,7 +46,7 @@ from simpilco.engine import (
 )
 from simpilco.learners.config import LearnerConfig
 from simpilco.learners.frame import ModelFrame
-from simpilco.learners.initial_policy import anchored_cma, plain_cma
+from simpilco.learners.initial_policy import anchored_cma, plain_cma, refine_under_propagation
 from simpilco.learners.optimisers import lbfgs
 from simpilco.learners.progress import Reporter
 from simpilco.learners.residual import ResidualFrame
@@ -55,7 +55,15 @@ from simpilco.systems import System
 
 __all__ = ["LearningResult", "run_learning", "summarise", "default_centres", "gp_padding"]
 
-_PURPOSES = {"rollout": 1, "random-controls": 2, "policy-init": 3, "gp": 4, "lbfgs": 5, "cma": 6}
+_PURPOSES = {
+    "rollout": 1,
+    "random-controls": 2,
+    "policy-init": 3,
+    "gp": 4,
+    "lbfgs": 5,
+    "cma": 6,
+    "refine": 7,
+}
 
 
 def _seed(seed: int, index: int, purpose: str) -> int:
@@ -311,7 +319,32 @@ class _Learner:
             f"CMA-ES: simplified-model cost {found.cost:.2f} after {found.generations} "
             f"generations in {found.runs} run(s) ({found.seconds:.1f} s)"
         )
+        refinement = {}
+        if config.cma_refine_iterations > 0:
+            self.reporter.begin("refining the CMA-ES policy under the propagation")
+            refined = refine_under_propagation(
+                system,
+                self.policy,
+                found,
+                iterations=config.cma_refine_iterations,
+                method=config.residual_moments if config.learner == "residual" else "linearise",
+                seed=_seed(config.seed, 0, "refine"),
+                callback=lambda it, J: self.reporter.update(f"iteration {it}, J = {J:.3f}"),
+            )
+            self.reporter.end()
+            self.reporter.log(
+                f"refinement: expected simplified-model cost {refined.J_before:.2f} -> "
+                f"{refined.J_after:.2f} in {refined.iterations} L-BFGS iterations "
+                f"({refined.seconds:.1f} s)"
+            )
+            found = refined.policy
+            refinement = {
+                "refine_J_before": np.asarray(refined.J_before),
+                "refine_J_after": np.asarray(refined.J_after),
+                "refine_iterations": np.asarray(refined.iterations),
+            }
         return {
+            **refinement,
             "states": found.states,
             "controls": found.controls,
             "theta": found.theta,
@@ -375,6 +408,9 @@ class _Learner:
             ref = self.run.load_arrays("reference.npz")
             line["cma_generations"] = int(ref["cma_generations"])
             line["cma_cost"] = float(ref["cma_cost"])
+            for key in ("refine_J_before", "refine_J_after", "refine_iterations"):
+                if key in ref:  # absent in runs made without the refinement
+                    line[key] = ref[key].item()
             line["seconds_policy"] = float(ref["cma_seconds"])
         elapsed = time.perf_counter() - started
         line.setdefault("seconds_gp", 0.0)

@@ -1,0 +1,184 @@
+"""How wrong is the residual learner's Gaussian propagation of the simplified model? Prints JSON.
+
+Issue 7 asks where linearisation is not good enough, and by how much. The
+residual model is ``x' = f(x, u) + g(x, u)``; this isolates the part that
+propagates the state distribution through ``f`` (``g = 0``), for the
+policies the learners actually ran. For every policy found in the given
+run directories (the initial policy in ``reference.npz`` and each
+``policies/policy_*.npz``) on the run's own system:
+
+* ``J_linearise`` and ``J_unscented``: the expected cost
+  ``sum_{t=1}^H E[c(x_t)]`` of ``x_{t+1} = f(x_t, pi(x_t))``,
+  ``x_0 ~ N(mu_0, S_0)``, by the two methods of :mod:`simpilco.engine.residual`;
+* ``J_mc``: the same expectation by Monte Carlo, ``--samples`` draws of
+  ``x_0`` pushed through the deterministic ``f`` and the same policy, with
+  its standard error;
+* per method, ``J - J_mc`` and the largest per-step error of the
+  predicted tip-cost mean ``|E[c(x_t)] - mean_mc c(x_t)|``, the first step
+  where it exceeds 0.1 (``None`` if never) — where the Gaussian stops
+  describing the spread.
+
+Per configuration, the medians and the largest values of these over its
+policies. Compile time is not separated here: the figures are errors, not
+speeds.
+
+Usage::
+
+    .venv/bin/python benchmarks/linearisation.py docs/... bench/thesis/runs/residual
+    .venv/bin/python benchmarks/linearisation.py --samples 4000 RUN_DIR [RUN_DIR ...]
+
+Every argument is a run directory or a folder searched for them
+(``config.json`` beside ``metrics.jsonl``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.flatten_util import ravel_pytree
+
+import simpilco  # noqa: F401  (float64)
+from simpilco.engine import Gaussian, RBFParams, RBFPolicy, SaturatingCost, cost
+from simpilco.engine.residual import METHODS, predict_trajectory_residual
+from simpilco.learners.initial_policy import simplified_rollout
+from simpilco.learners.loop import default_centres
+from simpilco.learners.rundir import RunDirectory
+from simpilco.systems import get_system
+
+_DIVERGED = 0.1
+"""Per-step error of the expected cost above which the Gaussian is called wrong."""
+
+
+def _run_directories(paths: list[str]) -> list[Path]:
+    found = []
+    for raw in paths:
+        path = Path(raw)
+        if (path / "config.json").is_file():
+            found.append(path)
+        else:
+            found.extend(sorted(p.parent for p in path.rglob("config.json")))
+    return found
+
+
+def _policies(run: RunDirectory, unravel) -> list[tuple[str, RBFParams]]:
+    out = []
+    reference = run.load_arrays("reference.npz")
+    if reference is not None:
+        out.append(("reference.npz", unravel(jnp.asarray(reference["theta"]))))
+    for file in sorted((run.path / "policies").glob("policy_*.npz")):
+        stored = run.load_arrays(f"policies/{file.name}")
+        out.append((file.name, RBFParams(*(jnp.asarray(stored[f]) for f in RBFParams._fields))))
+    return out
+
+
+def _evaluate(system, policy, params, saturating, init, samples: int, seed: int) -> dict:
+    angles = tuple(system.angle_indices)
+    rng = np.random.default_rng(seed)
+    x0 = rng.multivariate_normal(system.init_mean, system.init_cov, size=samples)
+    rollout = jax.jit(jax.vmap(lambda x: simplified_rollout(system, policy, params, x)[0]))
+    states = np.asarray(rollout(jnp.asarray(x0)))  # (samples, H+1, D)
+    per_step = np.asarray(cost(saturating, jnp.asarray(states[:, 1:]), angles))  # (samples, H)
+    totals = per_step.sum(axis=1)
+    result = {
+        "J_mc": float(totals.mean()),
+        "J_mc_se": float(totals.std(ddof=1) / np.sqrt(samples)),
+    }
+    mc_step = per_step.mean(axis=0)
+    for method in METHODS:
+        pred = predict_trajectory_residual(
+            policy,
+            params,
+            None,
+            saturating,
+            init,
+            system.simplified_step,
+            int(system.horizon),
+            angles,
+            method,
+        )
+        step_error = np.abs(np.asarray(pred.costs[1:]) - mc_step)
+        beyond = np.flatnonzero(step_error > _DIVERGED)
+        result[f"J_{method}"] = float(np.sum(pred.costs[1:]))
+        result[f"error_{method}"] = result[f"J_{method}"] - result["J_mc"]
+        result[f"max_step_error_{method}"] = float(step_error.max())
+        result[f"first_bad_step_{method}"] = int(beyond[0]) + 1 if beyond.size else None
+    return result
+
+
+def _summary(rows: list[dict]) -> dict:
+    out = {"policies": len(rows)}
+    for method in METHODS:
+        errors = [abs(r[f"error_{method}"]) for r in rows]
+        out[f"median_abs_error_{method}"] = statistics.median(errors)
+        out[f"max_abs_error_{method}"] = max(errors)
+        out[f"median_max_step_error_{method}"] = statistics.median(
+            r[f"max_step_error_{method}"] for r in rows
+        )
+    out["median_J_mc"] = statistics.median(r["J_mc"] for r in rows)
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("paths", nargs="+", help="run directories or folders holding them")
+    parser.add_argument("--samples", type=int, default=2000, help="Monte Carlo draws of x_0")
+    args = parser.parse_args()
+    if args.samples < 2:
+        parser.error(f"--samples must be >= 2, got {args.samples}")
+    runs = _run_directories(args.paths)
+    if not runs:
+        parser.error("no run directory (config.json) found under the given paths")
+    started = time.perf_counter()
+    per_run, by_system = [], {}
+    for path in runs:
+        run = RunDirectory.open(path)
+        config = run.config
+        system = get_system(config.system, **config.system_overrides)
+        policy = RBFPolicy(
+            state_dim=system.state_dim,
+            control_dim=system.control_dim,
+            u_max=float(system.u_max),
+            angle_indices=tuple(system.angle_indices),
+            n_centres=config.n_centres or default_centres(system, config.learner),
+        )
+        _, unravel = ravel_pytree(policy.init_params(0, system.init_mean, system.init_cov))
+        spec = system.cost
+        saturating = SaturatingCost(
+            jnp.asarray(spec.tip_matrix, dtype=float),
+            jnp.asarray(spec.target, dtype=float),
+            jnp.asarray(spec.width, dtype=float),
+        )
+        init = Gaussian(
+            jnp.asarray(system.init_mean, dtype=float), jnp.asarray(system.init_cov, dtype=float)
+        )
+        for name, params in _policies(run, unravel):
+            row = _evaluate(system, policy, params, saturating, init, args.samples, config.seed)
+            row.update(run=str(path), policy=name, system=config.system)
+            per_run.append(row)
+            by_system.setdefault(config.system, []).append(row)
+            print(
+                f"{config.system} {path.name} {name}: J_mc {row['J_mc']:.2f}, "
+                f"linearise {row['J_linearise']:.2f}, unscented {row['J_unscented']:.2f}",
+                file=sys.stderr,
+            )
+    report = {
+        "machine": platform.platform(),
+        "samples": args.samples,
+        "seconds": time.perf_counter() - started,
+        "configurations": {name: _summary(rows) for name, rows in by_system.items()},
+        "policies": per_run,
+    }
+    print(json.dumps(report, indent=2))
+
+
+if __name__ == "__main__":
+    main()
