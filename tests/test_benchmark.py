@@ -536,3 +536,71 @@ def test_a_broken_worker_pool_restarts_its_runs_then_gives_up(tmp_path, monkeypa
     assert outcomes["difference"].state == "error"
     assert "pool broke" in outcomes["difference"].message
     assert any("start again in a new pool" in line for line in lines)
+
+
+def test_a_stalled_worker_is_killed_and_a_live_or_stale_one_is_not(tmp_path):
+    """The watchdog SIGKILLs the process named by a run's status file when its
+    heartbeat is older than the limit, and only for runs of this session."""
+    import subprocess
+    import sys
+    import time
+
+    settings = BenchmarkSettings.resolve(
+        "quick", learners="pilco,difference", seeds=1, out=tmp_path / "b"
+    )
+    stalled, alive = settings.runs()[:2]
+    session = time.time()
+    workers = [subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])]
+    workers.append(subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"]))
+    try:
+        for spec, worker, age in ((stalled, workers[0], 100.0), (alive, workers[1], 1.0)):
+            runner_module._write_json(
+                spec.status_path,
+                {"state": "running", "session_started": session, "pid": worker.pid,
+                 "heartbeat": time.time() - age},
+            )  # fmt: skip
+        lines: list[str] = []
+        killed = runner_module.kill_stalled([stalled, alive], session, 50.0, lines.append)
+        assert killed == [stalled]
+        assert workers[0].wait(timeout=10) == -9
+        assert workers[1].poll() is None
+        assert "no progress for 100 s (limit 50 s)" in lines[0]
+        # A record left by an earlier session (its worker is gone) is not acted on.
+        runner_module._write_json(
+            alive.status_path,
+            {"state": "running", "session_started": session - 10, "pid": workers[1].pid,
+             "heartbeat": time.time() - 1000},
+        )  # fmt: skip
+        assert runner_module.kill_stalled([alive], session, 50.0, lines.append) == []
+        assert workers[1].poll() is None
+    finally:
+        for worker in workers:
+            worker.kill()
+            worker.wait()
+
+
+def test_execute_records_heartbeats_while_the_learner_reports_progress(tmp_path, monkeypatch):
+    """A progress event rewrites the heartbeat unless one was written within
+    ``_HEARTBEAT_SECONDS``."""
+    import time
+
+    settings = BenchmarkSettings.resolve("quick", learners="pilco", out=tmp_path / "b")
+    (spec,) = settings.runs()
+    beats = []
+
+    def beat_now(heartbeat, interval):
+        monkeypatch.setattr(runner_module, "_HEARTBEAT_SECONDS", interval)
+        time.sleep(0.01)
+        heartbeat()
+        beats.append(json.loads(spec.status_path.read_text())["heartbeat"])
+
+    def learn(*args, heartbeat, should_stop, **kwargs):
+        beats.append(json.loads(spec.status_path.read_text())["heartbeat"])
+        beat_now(heartbeat, 1e9)  # too soon: not written
+        beat_now(heartbeat, 0.0)
+        raise RuntimeError("stop here")
+
+    monkeypatch.setattr(runner_module, "learn", learn)
+    outcome = runner_module.execute(spec)
+    assert outcome.state == "error" and "stop here" in outcome.message
+    assert beats[0] == beats[1] < beats[2] <= time.time()

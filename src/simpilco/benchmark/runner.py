@@ -27,6 +27,7 @@ import os
 import platform
 import shlex
 import shutil
+import signal
 import time
 import traceback
 from collections.abc import Callable, Iterable
@@ -44,7 +45,9 @@ __all__ = [
     "BenchmarkSettings",
     "RunOutcome",
     "RunSpec",
+    "STALL_SECONDS",
     "execute",
+    "kill_stalled",
     "machine_info",
     "run_benchmark",
     "run_state",
@@ -340,7 +343,14 @@ def execute(spec: RunSpec) -> RunOutcome:
         record("running")  # keeps the seconds spent on disk should this process be killed
         return elapsed() >= spec.wall_budget
 
+    last_beat = [time.time()]
+
+    def heartbeat() -> None:  # the watchdog's sign of progress, at most every few seconds
+        if time.time() - last_beat[0] >= _HEARTBEAT_SECONDS:
+            record("running")
+
     def record(run_state: str, message: str = "") -> None:
+        last_beat[0] = time.time()
         _write_json(
             spec.status_path,
             {
@@ -351,6 +361,7 @@ def execute(spec: RunSpec) -> RunOutcome:
                 "message": message,
                 "pid": os.getpid(),
                 "session_started": session,
+                "heartbeat": last_beat[0],
                 "updated": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             },
         )
@@ -366,12 +377,17 @@ def execute(spec: RunSpec) -> RunOutcome:
                 path,
                 quiet=True,
                 should_stop=should_stop,
+                heartbeat=heartbeat,
                 max_rollouts=spec.max_rollouts,
                 **spec.options,
             )
         else:
             result = resume(
-                path, quiet=True, should_stop=should_stop, max_rollouts=spec.max_rollouts
+                path,
+                quiet=True,
+                should_stop=should_stop,
+                heartbeat=heartbeat,
+                max_rollouts=spec.max_rollouts,
             )
     except KeyboardInterrupt:
         record("interrupted")
@@ -497,6 +513,44 @@ class _Progress:
                 self.echo(f"{self.stamp()} {spec.label}: {state}")
 
 
+_HEARTBEAT_SECONDS = 5.0
+"""A worker writes its heartbeat to the run's status file at most this often."""
+
+STALL_SECONDS = 1200.0
+"""A worker whose run shows no progress event for this long is killed (its run
+resumes in a new pool). Longer than any stage without events measured so far
+(a cart-pole GP training, a few minutes); a worker once hung for 13 minutes
+inside XLA with every thread waiting on a futex."""
+
+
+def kill_stalled(
+    running: Iterable[RunSpec], session: float, stall_seconds: float, echo: Callable[[str], None]
+) -> list[RunSpec]:
+    """SIGKILL the worker of every run of this session whose heartbeat is older than
+    ``stall_seconds``; returns those runs. Killing breaks the pool, whose runs
+    then resume from disk (:func:`_run_in_pools`)."""
+    killed = []
+    now = time.time()
+    for spec in running:
+        status = load_status(spec)
+        if status.get("state") != "running" or status.get("session_started", 0) < session:
+            continue
+        beat = status.get("heartbeat", now)
+        pid = status.get("pid")
+        if now - beat <= stall_seconds or not isinstance(pid, int) or pid == os.getpid():
+            continue
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            continue
+        echo(
+            f"{spec.label}: no progress for {now - beat:.0f} s (limit {stall_seconds:.0f} s); "
+            f"killed its worker (pid {pid}), it resumes from its run directory"
+        )
+        killed.append(spec)
+    return killed
+
+
 _POOL_RETRIES = 2
 """How often a run whose worker pool broke (a worker segfaulted or was killed)
 is started again in a new pool; it resumes from its run directory."""
@@ -512,12 +566,13 @@ def _result(future: cf.Future, spec: RunSpec) -> RunOutcome | None:
         return RunOutcome(spec, "error", None, 0.0, f"worker process failed: {exc!r}")
 
 
-def _run_in_pools(todo, workers, outcomes, progress, echo, poll_seconds) -> None:
+def _run_in_pools(todo, workers, outcomes, progress, echo, poll_seconds, stall_seconds) -> None:
     """Run ``todo`` over ``workers`` spawned processes, with a new pool whenever one breaks.
 
-    A segfault or kill of one worker breaks the whole pool and fails every
-    run still in it; those runs are started again (at most
-    :data:`_POOL_RETRIES` times each) and resume from what is on disk.
+    A segfault or kill of one worker (by :func:`kill_stalled` too) breaks
+    the whole pool and fails every run still in it; those runs are started
+    again (at most :data:`_POOL_RETRIES` times each) and resume from what is
+    on disk.
     """
     context = multiprocessing.get_context("spawn")
     retries = {spec.path: 0 for spec in todo}
@@ -548,6 +603,7 @@ def _run_in_pools(todo, workers, outcomes, progress, echo, poll_seconds) -> None
                         outcomes[spec.path] = outcome
                         progress.finished(outcome)
                     progress.poll(pending.values())
+                    kill_stalled(pending.values(), progress.session, stall_seconds, echo)
             except KeyboardInterrupt:
                 pool.shutdown(wait=False, cancel_futures=True)
                 raise
@@ -564,11 +620,13 @@ def run_benchmark(
     *,
     echo: Callable[[str], None] = print,
     poll_seconds: float = 5.0,
+    stall_seconds: float = STALL_SECONDS,
 ) -> list[RunOutcome]:
     """Run every run of ``settings`` not finished yet, then write the report.
 
     With ``settings.workers == 1`` the runs run one after the other in this
-    process; otherwise in that many ``spawn``-ed worker processes. Returns
+    process; otherwise in that many ``spawn``-ed worker processes, watched
+    for stalls (:func:`kill_stalled`, after ``stall_seconds``). Returns
     one :class:`RunOutcome` per run, in the order of
     :meth:`BenchmarkSettings.runs`.
     """
@@ -592,7 +650,7 @@ def run_benchmark(
             outcomes[spec.path] = execute(spec)
             progress.finished(outcomes[spec.path])
     elif todo:
-        _run_in_pools(todo, settings.workers, outcomes, progress, echo, poll_seconds)
+        _run_in_pools(todo, settings.workers, outcomes, progress, echo, poll_seconds, stall_seconds)
     for spec in specs:
         if spec.path not in outcomes:
             outcomes[spec.path] = RunOutcome(

@@ -32,6 +32,7 @@ def learn(
     quiet: bool = False,
     system_overrides: dict[str, Any] | None = None,
     should_stop: Callable[[], bool] | None = None,
+    heartbeat: Callable[[], None] | None = None,
     **options: Any,
 ) -> LearningResult:
     """Learn a controller for a system's real version.
@@ -46,6 +47,8 @@ def learn(
         system_overrides: system configuration fields to replace.
         should_stop: called before each real rollout; the run stops there
             (resumable) when it returns true, e.g. at a wall-clock deadline.
+        heartbeat: called on every progress event (stage start and end, each
+            optimiser iteration), e.g. to tell a watchdog the run is alive.
         **options: any other :class:`~simpilco.learners.config.LearnerConfig` field
             (``max_rollouts``, ``policy_iterations``, ...).
 
@@ -70,7 +73,7 @@ def learn(
         out = Path("runs") / f"{learner}-{system.replace('/', '-')}-seed{seed}-{stamp}"
     run = RunDirectory.create(out, config, _system_document(plant))
     enable_compilation_cache()
-    return run_learning(run, plant, Reporter(quiet=quiet), should_stop)
+    return run_learning(run, plant, Reporter(quiet, heartbeat), should_stop)
 
 
 def resume(
@@ -78,6 +81,7 @@ def resume(
     *,
     quiet: bool = False,
     should_stop: Callable[[], bool] | None = None,
+    heartbeat: Callable[[], None] | None = None,
     **changes: Any,
 ) -> LearningResult:
     """Continue a run from its last completed rollout.
@@ -85,7 +89,7 @@ def resume(
     Args:
         path: the run directory.
         quiet: print no progress.
-        should_stop: as for :func:`learn`.
+        should_stop, heartbeat: as for :func:`learn`.
         **changes: configuration fields to change on the way (only
             ``max_rollouts``, ``confirm_rollouts`` and ``plots``; raising the
             budget of a finished run continues it).
@@ -103,7 +107,7 @@ def resume(
         run.config = dataclasses.replace(run.config, **changes)
     plant = get_system(run.config.system, **run.config.system_overrides)
     enable_compilation_cache()
-    return run_learning(run, plant, Reporter(quiet=quiet), should_stop)
+    return run_learning(run, plant, Reporter(quiet, heartbeat), should_stop)
 
 
 def plot(path: str | os.PathLike) -> list[Path]:

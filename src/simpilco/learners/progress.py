@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 from rich.console import Console
 
@@ -17,10 +18,13 @@ class Reporter:
 
     Args:
         quiet: print nothing (tests, benchmarks).
+        heartbeat: called on every event, printed or not (the benchmark
+            runner's sign that a worker is still making progress).
     """
 
-    def __init__(self, quiet: bool = False):
+    def __init__(self, quiet: bool = False, heartbeat: Callable[[], None] | None = None):
         self.quiet = quiet
+        self._heartbeat = heartbeat
         self.console = Console(stderr=True, highlight=False, log_path=False)
         self._status = None
         self._stage = ""
@@ -28,11 +32,13 @@ class Reporter:
 
     def log(self, message: str) -> None:
         """A line that stays on screen."""
+        self._beat()
         if not self.quiet:
             self.console.log(message)
 
     def begin(self, stage: str) -> None:
         """Start a stage: a spinner with its name until :meth:`end`."""
+        self._beat()
         self._stage = stage
         self._started = time.perf_counter()
         if self.quiet:
@@ -45,13 +51,19 @@ class Reporter:
 
     def update(self, detail: str) -> None:
         """Refresh the status line with e.g. the current J."""
+        self._beat()
         if self._status is not None:
             elapsed = time.perf_counter() - self._started
             self._status.update(f"{self._stage}: {detail} [{elapsed:.0f} s]")
 
     def end(self) -> float:
         """Stop the spinner; returns the stage's seconds."""
+        self._beat()
         if self._status is not None:
             self._status.stop()
             self._status = None
         return time.perf_counter() - self._started
+
+    def _beat(self) -> None:
+        if self._heartbeat is not None:
+            self._heartbeat()
