@@ -45,7 +45,8 @@ def fake_run(
     config = LearnerConfig(
         learner=learner, system=system_name, seed=seed, max_rollouts=max_rollouts
     )
-    run = RunDirectory.create(path, config, {"name": system_name, "config": {}})
+    document = {"name": system_name, "config": {}, "model_error": dict(system.model_error)}
+    run = RunDirectory.create(path, config, document)
     rng = np.random.default_rng(seed)
     H, D, F = system.horizon, system.state_dim, system.control_dim
     times = np.arange(H + 1) * system.dt
@@ -219,7 +220,7 @@ class FakeLearning:
         self.calls.append(("learn", str(path), should_stop()))
         return self._finish(path, learner, system, seed, max_rollouts, should_stop)
 
-    def resume(self, path, *, quiet, should_stop, max_rollouts):
+    def resume(self, path, *, quiet, should_stop, max_rollouts, heartbeat=None):
         self.calls.append(("resume", str(path), should_stop()))
         config = json.loads((Path(path) / "config.json").read_text())["learner"]
         return self._finish(

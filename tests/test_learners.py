@@ -198,6 +198,24 @@ def test_resume_rebuilds_a_metrics_line_lost_in_a_crash(tmp_path):
     assert result.summary["rollouts"] == 3
 
 
+def test_resume_refuses_a_system_whose_model_error_changed(tmp_path):
+    """config.json records the simplified model's error; if the named system's
+    error is not what the run was made with, resume stops before touching anything."""
+    from simpilco.learners.rundir import RunDirectoryError
+    from simpilco.systems.registry import MODEL_ERRORS
+
+    out = tmp_path / "run"
+    learn("pendulum-mismatch/k100", "pilco", 0, out, max_rollouts=2, **TINY)
+    document = json.loads((out / "config.json").read_text())
+    assert document["system"]["model_error"] == dict(MODEL_ERRORS["pendulum-mismatch/k100"])
+    document["system"]["model_error"]["m"] = 1.1  # as an older definition would have it
+    (out / "config.json").write_text(json.dumps(document))
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    with pytest.raises(RunDirectoryError, match="model_error"):
+        resume(out, quiet=True, max_rollouts=3)
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+
+
 def test_failed_rollout_is_kept_excluded_and_does_not_crash(tmp_path, monkeypatch):
     original = System.real_rollout
     calls = {"n": 0}

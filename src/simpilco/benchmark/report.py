@@ -60,6 +60,15 @@ class RunData:
         return self.summary["system"]
 
     @property
+    def model_error(self) -> dict[str, float]:
+        """The simplified model's wrong parameters, as its ``config.json`` records them
+        (looked up by system name for runs recorded before they were kept)."""
+        system = (_read_json(self.path / "config.json") or {}).get("system", {})
+        if "model_error" in system:
+            return dict(system["model_error"])
+        return dict(MODEL_ERRORS.get(self.system.split("(")[0], ()))
+
+    @property
     def complete(self) -> bool:
         """Done: success, its rollout budget spent or its wall-clock budget spent."""
         s = self.summary
@@ -366,7 +375,7 @@ def _residual_targets(
         )
     ]
     if theirs:
-        strict = system.split("(")[0] in MODEL_ERRORS
+        strict = any(r.model_error for r in ours)
         a = quantile([r.to_success() for r in ours], 0.5)
         b = quantile([r.to_success() for r in theirs], 0.5)
         out.append(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import time
 from collections.abc import Callable
@@ -13,14 +14,39 @@ from simpilco.learners.cache import enable_compilation_cache
 from simpilco.learners.config import LearnerConfig
 from simpilco.learners.loop import LearningResult, run_learning
 from simpilco.learners.progress import Reporter
-from simpilco.learners.rundir import RunDirectory
+from simpilco.learners.rundir import RunDirectory, RunDirectoryError, to_json
 from simpilco.systems import System, get_system
 
 __all__ = ["learn", "resume", "plot"]
 
 
 def _system_document(system: System) -> dict[str, Any]:
-    return {"name": system.name, "config": dataclasses.asdict(system.config)}
+    """The system as ``config.json`` records it: name, configuration and model error."""
+    return {
+        "name": system.name,
+        "config": dataclasses.asdict(system.config),
+        "model_error": dict(getattr(system, "model_error", ())),
+    }
+
+
+def _check_same_system(run: RunDirectory, plant: System) -> None:
+    """``resume`` must continue with the system the run was made with.
+
+    A named system is rebuilt from its name and overrides; if this version
+    of simpilco defines it differently (its configuration or its simplified
+    model's error), the recorded rollouts and the new ones would come from
+    different systems. Runs recorded before ``model_error`` was kept are
+    checked on their configuration only.
+    """
+    stored = run.system_config
+    current = json.loads(to_json(_system_document(plant)))
+    for key in ("config", "model_error"):
+        if key in stored and stored[key] != current[key]:
+            raise RunDirectoryError(
+                f"{run.path}: system {current['name']!r} has {key} {current[key]} in this "
+                f"version of simpilco but the run was made with {stored[key]}; resuming "
+                "would mix two systems (start a new run instead)"
+            )
 
 
 def learn(
@@ -106,6 +132,7 @@ def resume(
     if changes:
         run.config = dataclasses.replace(run.config, **changes)
     plant = get_system(run.config.system, **run.config.system_overrides)
+    _check_same_system(run, plant)
     enable_compilation_cache()
     return run_learning(run, plant, Reporter(quiet, heartbeat), should_stop)
 
