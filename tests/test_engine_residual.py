@@ -219,22 +219,31 @@ def test_errors_shrink_at_the_promised_rates():
     assert np.all(ut[:, 0] < 0.01 * lin[:, 0])
 
 
-def test_unscented_survives_a_slightly_indefinite_joint_covariance():
+@pytest.mark.parametrize("case", ["too small", "negative"])
+def test_unscented_survives_a_slightly_indefinite_joint_covariance(case):
     """A deterministic policy makes ``S_z`` rank-deficient, and its moment-matched
-    variance ``E[u^2] - E[u]^2`` can come out a little too small: ``S_z`` is then
-    indefinite. The sigma points still exist (shifted correlation matrix), and at
-    this small spread they agree with the linearisation to second order."""
+    variance ``E[u^2] - E[u]^2`` can come out a little too small, or for a
+    saturated policy negative (-3e-9 was seen at a state spread of 2e-5):
+    ``S_z`` is then indefinite. The sigma points still exist (shifted
+    covariance), and at this small spread they agree with the linearisation
+    to second order."""
     gp = random_gp(0)
-    J = np.array([[1.0, 0.0], [0.0, 1.0], [0.5, -2.0]])  # u = 0.5 dphi - 2 phi
-    cov = J @ (1e-6 * np.eye(2)) @ J.T
-    cov[2, 2] *= 1.0 - 1e-6
+    if case == "too small":
+        J = np.array([[1.0, 0.0], [0.0, 1.0], [0.5, -2.0]])  # u = 0.5 dphi - 2 phi
+        cov = J @ (1e-6 * np.eye(2)) @ J.T
+        cov[2, 2] *= 1.0 - 1e-6
+    else:  # u does not depend on x; its variance is round-off below zero
+        cov = np.diag([1e-6, 1e-6, -3e-9])
+    # The shift replaces the variance -3e-9 by about +3e-9: outputs may differ by
+    # that times |df/du|^2 (~2), so 1e-7 there; 1e-9 where S_z is only rank-deficient.
+    atol = 1e-9 if case == "too small" else 1e-7
     assert np.linalg.eigvalsh(cov)[0] < 0.0
     z_mean, z_cov = jnp.asarray(Z_MEAN), jnp.asarray(cov)
     ut = residual_moments(pendulum_step, gp, z_mean, z_cov, (), "unscented")
     lin = residual_moments(pendulum_step, gp, z_mean, z_cov, (), "linearise")
     for a, b in zip(ut, lin, strict=True):
         assert np.all(np.isfinite(np.asarray(a)))
-        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-4, atol=1e-9)
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-4, atol=atol)
 
 
 # ----------------------------------------------------------------------------- with a policy

@@ -37,10 +37,13 @@ residuals ``x_{t+1} - f(x_t, u_t)`` of real data with inputs
     ``Sigma_f`` possibly indefinite, so ``kappa`` is clipped at 0 (the
     spherical cubature rule). ``S_z`` is assembled from moment-matched
     pieces and can be slightly indefinite (the policy's variance is
-    ``E[u^2] - E[u]^2``, which cancels when the spread is small), so ``L``
-    factorises the correlation matrix ``R = D^{-1/2} S_z D^{-1/2}`` shifted
-    by its most negative eigenvalue (``R + (max(0, -lambda_min) + 1e-10) I``,
-    the shift held constant for differentiation).
+    ``E[u^2] - E[u]^2``, which cancels when the spread is small, and can
+    even come out negative), so ``L`` is the Cholesky factor of ``S_z``
+    shifted by its most negative eigenvalue and a jitter relative to its
+    largest variance, ``S_z + (max(0, -lambda_min) + 1e-10 max_i S_ii) I``
+    (the shift held constant for differentiation). It changes nothing
+    beyond round-off where ``S_z`` is positive definite; where it is not,
+    it adds a variance at the level of the cancellation error.
 
 *GP*: the features ``phi(z)`` (angles as sin and cos) are moment-matched
 exactly, the GP at ``N(E[phi], Cov[phi])`` (:func:`~simpilco.engine.moment_matching.gp_moments`)
@@ -126,7 +129,7 @@ METHODS = ("linearise", "unscented")
 """How the simplified model is moment-matched: linearisation or unscented transform."""
 
 _CHOLESKY_JITTER = 1e-10
-"""Least shift of the correlation matrix of ``S_z`` before its Cholesky factorisation."""
+"""Least shift of ``S_z`` before its Cholesky factorisation, relative to its largest variance."""
 
 Simplified = Callable[[jnp.ndarray, jnp.ndarray], jnp.ndarray]
 """``f(x (D,), u (F,)) -> x_next (D,)``: the simplified model's one control period."""
@@ -177,13 +180,11 @@ def _simplified_moments(
 
 def _square_root(cov: jnp.ndarray) -> jnp.ndarray:
     """``L`` with ``L L^T = cov`` up to the shift of the module docstring, method (b)."""
-    scale = jnp.sqrt(jnp.diag(cov) + jnp.finfo(cov.dtype).tiny)
-    corr = cov / (scale[:, None] * scale[None, :])
-    lowest = jax.lax.stop_gradient(jnp.linalg.eigvalsh(corr)[0])
-    shift = jnp.maximum(-lowest, 0.0) + _CHOLESKY_JITTER
-    return scale[:, None] * jnp.linalg.cholesky(
-        corr + shift * jnp.eye(cov.shape[0], dtype=cov.dtype)
-    )
+    fixed = jax.lax.stop_gradient(cov)
+    lowest = jnp.linalg.eigvalsh(fixed)[0]
+    largest = jnp.max(jnp.diag(fixed))
+    shift = jnp.maximum(-lowest, 0.0) + _CHOLESKY_JITTER * largest + jnp.finfo(cov.dtype).tiny
+    return jnp.linalg.cholesky(cov + shift * jnp.eye(cov.shape[0], dtype=cov.dtype))
 
 
 @partial(jax.jit, static_argnames=("simplified", "angles", "method"))
