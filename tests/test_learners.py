@@ -74,6 +74,8 @@ def test_difference_run_writes_every_record(tmp_path):
     lines = [json.loads(s) for s in (out / "metrics.jsonl").read_text().splitlines()]
     assert [m["rollout"] for m in lines] == list(range(result.summary["rollouts"]))
     assert lines[0]["kind"] == "initial" and "cma_generations" in lines[0]
+    assert 0 < lines[0]["refine_iterations"] <= TINY["cma_refine_iterations"]
+    assert lines[0]["refine_J_after"] <= lines[0]["refine_J_before"]
     summary = json.loads((out / "summary.json").read_text())
     assert REQUIRED_SUMMARY <= set(summary)
     assert summary["interaction_seconds"] == pytest.approx(summary["rollouts"] * 1.0)
