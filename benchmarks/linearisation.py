@@ -47,10 +47,11 @@ import numpy as np
 from jax.flatten_util import ravel_pytree
 
 import simpilco  # noqa: F401  (float64)
-from simpilco.engine import Gaussian, RBFParams, RBFPolicy, SaturatingCost, cost
+from simpilco.engine import RBFParams, RBFPolicy, SaturatingCost, cost
 from simpilco.engine.residual import METHODS, predict_trajectory_residual
 from simpilco.learners.initial_policy import simplified_rollout
 from simpilco.learners.loop import default_centres
+from simpilco.learners.residual import ResidualFrame
 from simpilco.learners.rundir import RunDirectory
 from simpilco.systems import get_system
 
@@ -80,7 +81,7 @@ def _policies(run: RunDirectory, unravel) -> list[tuple[str, RBFParams]]:
     return out
 
 
-def _evaluate(system, policy, params, saturating, init, samples: int, seed: int) -> dict:
+def _evaluate(system, policy, params, saturating, samples: int, seed: int) -> dict:
     angles = tuple(system.angle_indices)
     rng = np.random.default_rng(seed)
     x0 = rng.multivariate_normal(system.init_mean, system.init_cov, size=samples)
@@ -94,14 +95,15 @@ def _evaluate(system, policy, params, saturating, init, samples: int, seed: int)
     }
     mc_step = per_step.mean(axis=0)
     for method in METHODS:
+        frame = ResidualFrame.for_system(system, method)
         pred = predict_trajectory_residual(
             policy,
             params,
             None,
             saturating,
-            init,
-            system.simplified_step,
-            int(system.horizon),
+            frame.init,
+            frame.simplified_step,
+            frame.horizon,
             angles,
             method,
         )
@@ -151,17 +153,9 @@ def main() -> None:
             n_centres=config.n_centres or default_centres(system, config.learner),
         )
         _, unravel = ravel_pytree(policy.init_params(0, system.init_mean, system.init_cov))
-        spec = system.cost
-        saturating = SaturatingCost(
-            jnp.asarray(spec.tip_matrix, dtype=float),
-            jnp.asarray(spec.target, dtype=float),
-            jnp.asarray(spec.width, dtype=float),
-        )
-        init = Gaussian(
-            jnp.asarray(system.init_mean, dtype=float), jnp.asarray(system.init_cov, dtype=float)
-        )
+        saturating = SaturatingCost.from_spec(system.cost)
         for name, params in _policies(run, unravel):
-            row = _evaluate(system, policy, params, saturating, init, args.samples, config.seed)
+            row = _evaluate(system, policy, params, saturating, args.samples, config.seed)
             row.update(run=str(path), policy=name, system=config.system)
             per_run.append(row)
             by_system.setdefault(config.system, []).append(row)

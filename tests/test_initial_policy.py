@@ -26,13 +26,6 @@ def _policy(system, n_centres):
     )
 
 
-def _cost(system):
-    spec = system.cost
-    return SaturatingCost(
-        jnp.asarray(spec.tip_matrix), jnp.asarray(spec.target), jnp.asarray(spec.width)
-    )
-
-
 @pytest.fixture(scope="module")
 def anchored():
     system = get_system("cartpole")
@@ -110,7 +103,7 @@ def test_refinement_lowers_the_propagated_cost_and_keeps_its_reference():
         policy,
         params,
         None,
-        _cost(system),
+        SaturatingCost.from_spec(system.cost),
         init,
         system.simplified_step,
         system.horizon,

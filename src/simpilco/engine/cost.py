@@ -41,6 +41,16 @@ class SaturatingCost(NamedTuple):
     target: jnp.ndarray
     width: jnp.ndarray
 
+    @classmethod
+    def from_spec(cls, spec) -> SaturatingCost:
+        """The cost of anything with ``tip_matrix``, ``target`` and ``width`` (a
+        system's :class:`~simpilco.systems.spec.CostSpec`), as float arrays."""
+        return cls(
+            jnp.asarray(spec.tip_matrix, dtype=float),
+            jnp.asarray(spec.target, dtype=float),
+            jnp.asarray(spec.width, dtype=float),
+        )
+
 
 def expected_cost_augmented(c: SaturatingCost, mean_z: jnp.ndarray, cov_z: jnp.ndarray):
     """``E[c]`` for an augmented state ``z ~ N(mean_z, cov_z)`` (closed form above)."""

@@ -63,11 +63,11 @@ import numpy as np
 import scipy.linalg
 from jax.flatten_util import ravel_pytree
 
-from simpilco.engine import Gaussian, RBFParams, RBFPolicy, SaturatingCost, cost
+from simpilco.engine import RBFParams, RBFPolicy, SaturatingCost, cost
 from simpilco.engine.policies import RBF_NOISE_STD, RBF_SIGNAL_STD, squash
-from simpilco.engine.residual import expected_return_residual_and_grad
 from simpilco.engine.trig import features
 from simpilco.learners.optimisers import cmaes, lbfgs
+from simpilco.learners.residual import ResidualFrame
 from simpilco.systems.rollout import Rollout
 
 __all__ = [
@@ -129,22 +129,13 @@ def simplified_rollout(system, policy: RBFPolicy, params: RBFParams, x0):
     return jnp.concatenate([x0[None], xs]), us
 
 
-def _saturating_cost(system) -> SaturatingCost:
-    spec = system.cost
-    return SaturatingCost(
-        jnp.asarray(spec.tip_matrix, dtype=float),
-        jnp.asarray(spec.target, dtype=float),
-        jnp.asarray(spec.width, dtype=float),
-    )
-
-
 def _finish(system, policy, unravel, flat, started, generations, evaluations, runs):
     x0 = jnp.asarray(system.init_mean, dtype=float)
     states, controls = jax.jit(lambda f: simplified_rollout(system, policy, unravel(f), x0))(
         jnp.asarray(flat)
     )
     angles = tuple(system.angle_indices)
-    total = float(cost(_saturating_cost(system), states[1:], angles).sum())
+    total = float(cost(SaturatingCost.from_spec(system.cost), states[1:], angles).sum())
     return InitialPolicy(
         np.asarray(flat),
         np.asarray(states),
@@ -172,7 +163,7 @@ def plain_cma(
     started = time.perf_counter()
     flat0, unravel = ravel_pytree(start)
     x0 = jnp.asarray(system.init_mean, dtype=float)
-    sat, angles = _saturating_cost(system), tuple(system.angle_indices)
+    sat, angles = SaturatingCost.from_spec(system.cost), tuple(system.angle_indices)
 
     def rollout_cost(flat):
         states, _ = simplified_rollout(system, policy, unravel(flat), x0)
@@ -204,7 +195,7 @@ class _GoalFit:
         goal, u0 = jnp.asarray(self.goal), jnp.zeros(F)
         A = np.asarray(jax.jacobian(lambda x: system.simplified_step(x, u0))(goal))
         B = np.asarray(jax.jacobian(lambda u: system.simplified_step(goal, u))(u0))
-        sat = _saturating_cost(system)
+        sat = SaturatingCost.from_spec(system.cost)
         Q = np.asarray(jax.hessian(lambda x: cost(sat, x[None], tuple(self.angles))[0])(goal))
         Q = 0.5 * (Q + Q.T) + 1e-6 * np.eye(D)
         R = _LQR_R * np.eye(F)
@@ -324,7 +315,7 @@ def anchored_cma(
     checks = np.vstack(
         [system.init_mean, system.init_mean + std0 * rng.standard_normal((n_check, D))]
     )
-    sat = _saturating_cost(system)
+    sat = SaturatingCost.from_spec(system.cost)
 
     def objective(flat):
         params = unravel(flat)
@@ -398,23 +389,13 @@ def refine_under_propagation(
     started = time.perf_counter()
     template = policy.init_params(0, system.init_mean, system.init_cov)
     _, unravel = ravel_pytree(template)
-    init = Gaussian(
-        jnp.asarray(system.init_mean, dtype=float), jnp.asarray(system.init_cov, dtype=float)
-    )
-    saturating = _saturating_cost(system)
-    horizon, angles = int(system.horizon), tuple(system.angle_indices)
+    frame = ResidualFrame.for_system(system, method)
+    saturating = SaturatingCost.from_spec(system.cost)
+    angles = tuple(system.angle_indices)
 
-    def value_and_grad(flat):
-        J, grad = expected_return_residual_and_grad(
-            policy,
-            unravel(jnp.asarray(flat)),
-            None,
-            saturating,
-            init,
-            system.simplified_step,
-            horizon,
-            angles,
-            method,
+    def value_and_grad(flat):  # the residual model's J with no GP: g = 0
+        (J, _), grad = frame.return_grad_and_prediction(
+            policy, unravel(jnp.asarray(flat)), None, saturating, angles
         )
         return float(J), np.asarray(ravel_pytree(grad)[0])
 

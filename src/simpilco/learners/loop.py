@@ -142,12 +142,7 @@ class _Learner:
             angle_indices=self.angles,
             n_centres=n_centres,
         )
-        spec = system.cost
-        self.cost = SaturatingCost(
-            jnp.asarray(spec.tip_matrix, dtype=float),
-            jnp.asarray(spec.target, dtype=float),
-            jnp.asarray(spec.width, dtype=float),
-        )
+        self.cost = SaturatingCost.from_spec(system.cost)
         self._act = jax.jit(self.policy.__call__)
         self._template = self.policy.init_params(0, system.init_mean, system.init_cov)
         _, self._unravel = ravel_pytree(self._template)
