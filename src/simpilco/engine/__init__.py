@@ -7,6 +7,9 @@ Public API:
 
 * GP: :func:`fit_gp`, :func:`predict`, :func:`posterior`,
   :func:`log_marginal_likelihood`, :class:`GPPosterior`.
+* Sparse GP (FITC, shared inducing inputs): :func:`fit_inducing_inputs`,
+  :func:`fitc_posterior`, :func:`initial_inducing_inputs`; its posterior
+  is a :class:`GPPosterior`, so everything below takes it unchanged.
 * Moment matching at a Gaussian input: :func:`gp_moments` (mean,
   covariance, input-output coefficient), :func:`augment_angles`,
   :func:`squash_moments`, the ``moments`` method of the policies.
@@ -61,6 +64,13 @@ from simpilco.engine.residual import (
     predict_trajectory_residual,
     residual_moments,
 )
+from simpilco.engine.sparse_gp import (
+    SparseGPFit,
+    fit_inducing_inputs,
+    fitc_negative_log_likelihood,
+    fitc_posterior,
+    initial_inducing_inputs,
+)
 from simpilco.engine.trig import augment_angles, feature_moments, features, sin_moments
 
 __all__ = [
@@ -77,6 +87,11 @@ __all__ = [
     "optimise_hyperparameters",
     "posterior",
     "predict",
+    "SparseGPFit",
+    "fit_inducing_inputs",
+    "fitc_negative_log_likelihood",
+    "fitc_posterior",
+    "initial_inducing_inputs",
     "gp_moments",
     "gp_mean_moments",
     "augment_angles",

@@ -48,6 +48,7 @@ __all__ = [
     "make_data",
     "noise_variance",
     "initial_hyperparameters",
+    "kernel_matrix",
     "log_marginal_likelihood",
     "training_objective",
     "optimise_hyperparameters",
@@ -192,7 +193,8 @@ def _scaled_sq_dist(x1: jnp.ndarray, x2: jnp.ndarray, lengthscales: jnp.ndarray)
     return jnp.maximum(d, 0.0)
 
 
-def _kernel(x1, x2, log_lengthscales, log_signal_std):
+def kernel_matrix(x1, x2, log_lengthscales, log_signal_std):
+    """Squared-exponential kernel matrix ``k(x1_i, x2_j)`` (eq. 3.8) of one output."""
     d = _scaled_sq_dist(x1, x2, jnp.exp(log_lengthscales))
     return jnp.exp(2.0 * log_signal_std - 0.5 * d)
 
@@ -200,7 +202,7 @@ def _kernel(x1, x2, log_lengthscales, log_signal_std):
 def _regularised_kernel(data: GPData, log_l, log_sf, noise_var):
     """``mask mask^T * K + diag(mask * sigma^2 + (1 - mask))`` for one output."""
     m = data.mask
-    K = _kernel(data.inputs, data.inputs, log_l, log_sf) * (m[:, None] * m[None, :])
+    K = kernel_matrix(data.inputs, data.inputs, log_l, log_sf) * (m[:, None] * m[None, :])
     return K + jnp.diag(m * noise_var + (1.0 - m))
 
 
@@ -425,7 +427,7 @@ def predict(post: GPPosterior, points: jnp.ndarray) -> tuple[jnp.ndarray, jnp.nd
     Returns:
         ``(mean, var)``, each ``(m, E)``: eq. 3.11 and 3.12 (no noise added).
     """
-    k_star = jax.vmap(_kernel, in_axes=(None, None, 0, 0))(
+    k_star = jax.vmap(kernel_matrix, in_axes=(None, None, 0, 0))(
         post.inputs, points, post.log_lengthscales, post.log_signal_std
     )  # (E, n, m)
     mean = jnp.einsum("en,enm->me", post.beta, k_star)
