@@ -123,6 +123,45 @@ def test_later_gp_fits_start_from_the_previous_optimum(tmp_path, monkeypatch):
             np.testing.assert_array_equal(np.asarray(value), saved["gp_" + name])
 
 
+def test_sparse_gp_takes_over_past_the_inducing_size_and_starts_from_its_last_inputs(
+    tmp_path, monkeypatch
+):
+    """With ``inducing_inputs = 15`` and 10-step pendulum rollouts (20 then 30
+    training points; inputs dtheta, sin, cos, u), every fit uses FITC; the
+    second starts from the first's saved inducing inputs. With 25, the first
+    fit (20 points) stays exact."""
+    import simpilco.learners.loop as loop
+
+    starts = []
+    original = loop.fit_inducing_inputs
+
+    def recording(data, hyper, start, **kwargs):
+        starts.append(np.asarray(start))
+        return original(data, hyper, start, **kwargs)
+
+    monkeypatch.setattr(loop, "fit_inducing_inputs", recording)
+    out = tmp_path / "sparse"
+    learn(
+        "pendulum", "pilco", 5, out, max_rollouts=4, initial_rollouts=2, inducing_inputs=15, **TINY
+    )
+    metrics = RunDirectory.open(out).load_metrics()
+    fitted = [m for m in metrics if m["kind"] == "policy"]
+    assert [m["n_train"] for m in fitted] == [20, 30]
+    assert all(m["sparse_gp"]["inducing_inputs"] == 15 for m in fitted)
+    assert len(starts) == 2 and starts[0].shape == (15, 4)
+    with np.load(out / "policies" / "policy_002.npz") as saved:
+        np.testing.assert_array_equal(starts[1], saved["gp_inducing"])
+
+    out = tmp_path / "mixed"
+    learn(
+        "pendulum", "pilco", 5, out, max_rollouts=4, initial_rollouts=2, inducing_inputs=25, **TINY
+    )
+    fitted = [m for m in RunDirectory.open(out).load_metrics() if m["kind"] == "policy"]
+    assert ["sparse_gp" in m for m in fitted] == [False, True]
+    with np.load(out / "policies" / "policy_002.npz") as saved:
+        assert "gp_inducing" not in saved
+
+
 # The CLI in a child process whose policy optimisation sleeps 0.5 s per evaluation
 # (numbers unchanged), so that a signal sent just after it starts lands inside it.
 # A shell's background job inherits SIGINT ignored, and then Python raises no

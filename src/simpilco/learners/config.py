@@ -38,7 +38,12 @@ class LearnerConfig:
         gp_restarts: random restarts of the first GP hyperparameter training
             (>= 0); later trainings start from the previous optimum and
             PILCO's default start instead.
-        gp_iterations: L-BFGS iterations per GP hyperparameter start (>= 1).
+        gp_iterations: L-BFGS iterations per GP hyperparameter start (>= 1),
+            and for fitting the inducing inputs of the sparse GP.
+        inducing_inputs: once the training set has more points than this,
+            the policy is optimised on a FITC sparse GP with this many
+            inducing inputs (:mod:`simpilco.engine.sparse_gp`; PILCO uses
+            300); 0 keeps the exact GP at every size.
         cma_sigma: initial CMA-ES step size (> 0), ``difference`` and ``residual``.
         cma_popsize: CMA-ES population (40); 0 uses pycma's default ``4 + 3 ln n``.
         cma_generations: most CMA-ES generations, over all runs (>= 1).
@@ -69,6 +74,7 @@ class LearnerConfig:
     policy_restarts: int = 1
     gp_restarts: int = 1
     gp_iterations: int = 200
+    inducing_inputs: int = 0
     cma_sigma: float = 1.0
     cma_popsize: int = 40
     cma_generations: int = 900
@@ -90,6 +96,7 @@ class LearnerConfig:
         _at_least(self, "policy_restarts", 0)
         _at_least(self, "gp_restarts", 0)
         _at_least(self, "gp_iterations", 1)
+        _at_least(self, "inducing_inputs", 0)
         _at_least(self, "cma_popsize", 0)
         _at_least(self, "cma_generations", 1)
         _at_least(self, "cma_refine_iterations", 0)

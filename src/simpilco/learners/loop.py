@@ -42,6 +42,9 @@ from simpilco.engine import (
     RBFPolicy,
     SaturatingCost,
     fit_gp,
+    fit_inducing_inputs,
+    initial_inducing_inputs,
+    make_data,
     noise_variance,
 )
 from simpilco.learners.config import LearnerConfig
@@ -63,6 +66,7 @@ _PURPOSES = {
     "lbfgs": 5,
     "cma": 6,
     "refine": 7,
+    "inducing": 8,
 }
 
 
@@ -165,7 +169,7 @@ class _Learner:
             self._after_rollout(records, metrics)
         params = self._latest_params(records, initial_params)
         while not self._done(metrics):
-            params, record, line = self._iteration(records, frame, params, self._last_gp(records))
+            params, record, line = self._iteration(records, frame, params, *self._last_gp(records))
             records.append(record)
             metrics.append(line)
             self._after_rollout(records, metrics)
@@ -182,7 +186,9 @@ class _Learner:
         first = next((m["rollout"] for m in metrics if m["success"]), None)
         return first is not None and len(metrics) >= first + 1 + self.config.confirm_rollouts
 
-    def _iteration(self, records, frame: ModelFrame | ResidualFrame, params, previous_gp):
+    def _iteration(
+        self, records, frame: ModelFrame | ResidualFrame, params, previous_gp, previous_inducing
+    ):
         index = len(records)
         started = time.perf_counter()
         usable = [(r.states, r.controls) for r in records if not r.failed]
@@ -192,15 +198,31 @@ class _Learner:
         self.reporter.begin(f"rollout {index}: GP training on {len(inputs)} points")
         # The first fit tries PILCO's default start and gp_restarts random
         # ones; later fits start from the previous optimum and the default.
+        pad_to = gp_padding(len(inputs), self.system.horizon)
         gp = fit_gp(
             inputs,
             targets,
             restarts=self.config.gp_restarts if previous_gp is None else 0,
             seed=_seed(self.config.seed, index, "gp"),
             max_iter=self.config.gp_iterations,
-            pad_to=gp_padding(len(inputs), self.system.horizon),
+            pad_to=pad_to,
             start=previous_gp,
         )
+        dynamics, sparse = gp.posterior, None
+        n_inducing = self.config.inducing_inputs
+        if 0 < n_inducing < len(inputs):
+            # PILCO's train.m: the full GP's hyperparameters, then the inducing
+            # inputs fitted to the FITC likelihood, from the previous ones.
+            self.reporter.update(f"fitting {n_inducing} inducing inputs")
+            shape = (n_inducing, inputs.shape[1])
+            if previous_inducing is None or previous_inducing.shape != shape:
+                seed = _seed(self.config.seed, index, "inducing")
+                previous_inducing = initial_inducing_inputs(inputs, n_inducing, seed)
+            data = make_data(inputs, targets, pad_to)
+            sparse = fit_inducing_inputs(
+                data, gp.hyperparameters, previous_inducing, max_iter=self.config.gp_iterations
+            )
+            dynamics = sparse.posterior
         gp_seconds = self.reporter.end()
 
         self.reporter.begin(f"rollout {index}: policy optimisation")
@@ -210,7 +232,7 @@ class _Learner:
 
         def value_and_grad(flat):
             (J, prediction), g = frame.return_grad_and_prediction(
-                self.policy, self._unravel(jnp.asarray(flat)), gp.posterior, self.cost, self.angles
+                self.policy, self._unravel(jnp.asarray(flat)), dynamics, self.cost, self.angles
             )
             J = float(J)
             if np.isfinite(J) and J < best.get("J", np.inf):
@@ -242,6 +264,7 @@ class _Learner:
                 "predicted_costs": np.asarray(prediction.costs),
                 "predicted_J": np.asarray(best["J"]),
                 **{"gp_" + k: np.asarray(v) for k, v in gp.hyperparameters._asdict().items()},
+                **({} if sparse is None else {"gp_inducing": np.asarray(sparse.inducing)}),
             },
         )
         record = self._rollout(index, "policy", params, policy_file)
@@ -261,6 +284,12 @@ class _Learner:
             "seconds_gp": gp_seconds,
             "seconds_policy": policy_seconds,
         }
+        if sparse is not None:
+            extra["sparse_gp"] = {
+                "inducing_inputs": n_inducing,
+                "negative_log_likelihood": sparse.negative_log_likelihood,
+                "iterations": sparse.iterations,
+            }
         line = self._metrics_line(record, started, extra)
         self.reporter.log(
             f"rollout {index}: predicted J = {best['J']:.2f}, realised cost = "
@@ -438,16 +467,19 @@ class _Learner:
         self.run.rewrite_metrics(metrics)
         return metrics
 
-    def _last_gp(self, records) -> GPHyperparameters | None:
-        """The GP optimum of the last policy, saved with it before it ran."""
+    def _last_gp(self, records) -> tuple[GPHyperparameters | None, jnp.ndarray | None]:
+        """The GP optimum (and inducing inputs, if sparse) of the last policy,
+        saved with it before it ran; ``None`` where there is none."""
         for record in reversed(records):
             if record.kind == "policy":
                 stored = self.run.load_arrays(record.policy_file)
                 names = ["gp_" + f for f in GPHyperparameters._fields]
                 if not all(name in stored for name in names):  # written before they were kept
-                    return None
-                return GPHyperparameters(*(jnp.asarray(stored[name]) for name in names))
-        return None
+                    return None, None
+                hyper = GPHyperparameters(*(jnp.asarray(stored[name]) for name in names))
+                inducing = stored.get("gp_inducing")
+                return hyper, None if inducing is None else jnp.asarray(inducing)
+        return None, None
 
     def _latest_params(self, records, initial_params):
         for record in reversed(records):
