@@ -291,7 +291,7 @@ def test_failed_rollout_is_kept_excluded_and_does_not_crash(tmp_path, monkeypatc
         (["learn", "--system", "acrobot"], "unknown system 'acrobot'"),
         (["learn", "--max-rollouts", "0"], "max_rollouts must be an integer >= 1"),
         (["learn", "--learner", "pilco", "--max-rollouts", "1"], "max_rollouts must be >"),
-        (["learn", "--policy-iterations", "-2"], "policy_iterations must be an integer >= 1"),
+        (["learn", "--policy-iterations", "-2"], "policy_iterations must be an integer >= 0"),
     ],
 )
 def test_bad_learn_input_is_a_clear_error(tmp_path, capsys, argv, message):

@@ -122,8 +122,8 @@ class RBFPolicy(_Policy):
     """PILCO's RBF controller with sine squashing (static description, hashable).
 
     Attributes:
-        n_centres: number of basis functions ``N`` (PILCO: 20 for the
-            pendulum, 10 for the cart-pole).
+        n_centres: number of basis functions ``N`` (PILCO's cart-pole,
+            ``settings_cp.m``: 100).
     """
 
     n_centres: int = 10

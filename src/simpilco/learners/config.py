@@ -31,8 +31,9 @@ class LearnerConfig:
         confirm_rollouts: further learning iterations run after the first
             success, to check that it holds (>= 0).
         n_centres: RBF basis functions of the policy; 0 picks the default
-            (20; PILCO's 10 for ``pilco`` on a cart-pole).
-        policy_iterations: L-BFGS iterations per policy optimisation (>= 1).
+            (20; PILCO's 100 for ``pilco`` on a cart-pole).
+        policy_iterations: L-BFGS iterations per policy optimisation; 0 picks
+            the default (100; PILCO's 150 on a cart-pole).
         policy_restarts: restarts from a perturbed point when the line
             search stalls (>= 0).
         gp_restarts: random restarts of the first GP hyperparameter training
@@ -70,7 +71,7 @@ class LearnerConfig:
     initial_rollouts: int = 1
     confirm_rollouts: int = 0
     n_centres: int = 0
-    policy_iterations: int = 100
+    policy_iterations: int = 0
     policy_restarts: int = 1
     gp_restarts: int = 1
     gp_iterations: int = 200
@@ -92,7 +93,7 @@ class LearnerConfig:
         _at_least(self, "initial_rollouts", 1)
         _at_least(self, "confirm_rollouts", 0)
         _at_least(self, "n_centres", 0)
-        _at_least(self, "policy_iterations", 1)
+        _at_least(self, "policy_iterations", 0)
         _at_least(self, "policy_restarts", 0)
         _at_least(self, "gp_restarts", 0)
         _at_least(self, "gp_iterations", 1)

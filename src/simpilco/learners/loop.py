@@ -56,7 +56,14 @@ from simpilco.learners.residual import ResidualFrame
 from simpilco.learners.rundir import RolloutRecord, RunDirectory
 from simpilco.systems import System
 
-__all__ = ["LearningResult", "run_learning", "summarise", "default_centres", "gp_padding"]
+__all__ = [
+    "LearningResult",
+    "run_learning",
+    "summarise",
+    "default_centres",
+    "default_policy_iterations",
+    "gp_padding",
+]
 
 _PURPOSES = {
     "rollout": 1,
@@ -75,12 +82,20 @@ def _seed(seed: int, index: int, purpose: str) -> int:
 
 
 def default_centres(system: System, learner: str = "pilco") -> int:
-    """RBF sizes: PILCO's 20 centres for a pendulum and 10 for a cart-pole; 20
-    for any system the ``difference`` learner starts with the anchored CMA-ES
-    (half of them balance at the goal, :mod:`simpilco.learners.initial_policy`)."""
-    if system.state_dim == 2 or learner != "pilco":
-        return 20
-    return 10
+    """RBF sizes: 100 centres for ``pilco`` on a cart-pole (PILCO's
+    ``settings_cp.m``; with 10, 3 of 5 seeds of ``cartpole`` found no
+    swing-up in 13 rollouts), 20 otherwise (the ``difference`` and ``residual``
+    learners' anchored CMA-ES fits half of them to the goal LQR and searches
+    the rest, :mod:`simpilco.learners.initial_policy`)."""
+    if learner == "pilco" and system.state_dim == 4:
+        return 100
+    return 20
+
+
+def default_policy_iterations(system: System) -> int:
+    """L-BFGS iterations per policy optimisation: PILCO's 150 line searches
+    for a cart-pole (``settings_cp.m``, ``opt.length``), 100 otherwise."""
+    return 150 if system.state_dim == 4 else 100
 
 
 def gp_padding(n: int, horizon: int) -> int:
@@ -242,7 +257,8 @@ class _Learner:
         opt = lbfgs(
             value_and_grad,
             np.asarray(flat0),
-            max_iterations=self.config.policy_iterations,
+            max_iterations=self.config.policy_iterations
+            or default_policy_iterations(self.system),
             restarts=self.config.policy_restarts,
             seed=_seed(self.config.seed, index, "lbfgs"),
             callback=lambda it, J: self.reporter.update(f"iteration {it}, J = {J:.3f}"),
