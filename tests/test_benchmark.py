@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -39,11 +40,17 @@ def fake_run(
     rollouts: int,
     max_rollouts: int,
     seconds: float = 10.0,
+    **options,
 ) -> None:
-    """A run directory as a real run leaves it, with made-up rollouts, predictions and metrics."""
+    """A run directory as a real run leaves it, with made-up rollouts, predictions and metrics;
+    ``options`` are further LearnerConfig fields."""
     system = get_system(system_name)
     config = LearnerConfig(
-        learner=learner, system=system_name, seed=seed, max_rollouts=max_rollouts
+        learner=learner,
+        system=system_name,
+        seed=seed,
+        max_rollouts=max_rollouts,
+        **options,
     )
     document = {"name": system_name, "config": {}, "model_error": dict(system.model_error)}
     run = RunDirectory.create(path, config, document)
@@ -160,6 +167,47 @@ def test_a_subset_of_systems_runs_only_those(tmp_path):
 def test_bad_settings_name_the_option_and_its_range(options, message):
     with pytest.raises(ConfigError, match=message):
         BenchmarkSettings.resolve("thesis", **options)
+
+
+def test_learner_options_reach_every_run_and_the_recorded_command(tmp_path):
+    settings = BenchmarkSettings.resolve(
+        "baselines", learner_options=["inducing_inputs=300", "residual_moments=unscented"]
+    )
+    assert all(r.options["inducing_inputs"] == 300 for r in settings.runs())
+    assert all(r.options["residual_moments"] == "unscented" for r in settings.runs())
+    command = settings.command()
+    assert "--learner-option inducing_inputs=300" in command
+    assert "--learner-option 'residual_moments=\"unscented\"'" in command
+    assert settings.to_dict()["learner_options"]["inducing_inputs"] == 300
+
+
+@pytest.mark.parametrize(
+    ("given", "message"),
+    [
+        (["inducing_inputs"], "--learner-option must be NAME=VALUE, got 'inducing_inputs'"),
+        (["nope=1"], "--learner-option 'nope' is not a learner option the benchmark can set"),
+        (["seed=3"], "--learner-option 'seed' is not a learner option"),
+        (["inducing_inputs=-1"], "inducing_inputs must be an integer >= 0, got -1"),
+    ],
+)
+def test_bad_learner_options_name_the_field(given, message):
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        BenchmarkSettings.resolve("thesis", learner_options=given)
+
+
+def test_a_half_finished_run_made_with_other_options_is_an_error_not_resumed(tmp_path, fake):
+    out = tmp_path / "b"
+    system = "pendulum-spring/k100"
+    path = run_path(out, "pilco", system, 0)
+    fake_run(path, "pilco", system, 0, to_success=None, rollouts=1, max_rollouts=3)
+    settings = BenchmarkSettings.resolve(
+        "quick", learners="pilco", seeds=1, out=out, workers=1,
+        learner_options={"inducing_inputs": 300},
+    )  # fmt: skip
+    [outcome] = run_benchmark(settings, echo=lambda _: None)
+    assert outcome.state == "error"
+    assert "inducing_inputs is 0 in the run, 300 in this benchmark" in outcome.message
+    assert fake.calls == []
 
 
 @pytest.mark.parametrize(

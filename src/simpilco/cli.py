@@ -398,6 +398,15 @@ def _configure_benchmark(p: argparse.ArgumentParser) -> None:
         help="wall-clock budget of one run in seconds, checked between iterations",
     )
     p.add_argument(
+        "--learner-option",
+        dest="learner_options",
+        action="append",
+        default=None,
+        metavar="NAME=VALUE",
+        help="a learner configuration field for every run, e.g. inducing_inputs=300 "
+        "(repeatable; see `simpilco learn --help`)",
+    )
+    p.add_argument(
         "--quick",
         action="store_true",
         help="the quick suite: one seed, tiny budgets, a few minutes",
@@ -425,6 +434,7 @@ def _run_benchmark(args: argparse.Namespace) -> int:
         max_rollouts_pendulum=args.max_rollouts_pendulum,
         max_rollouts_cartpole=args.max_rollouts_cartpole,
         wall_budget=args.wall_budget,
+        learner_options=args.learner_options,
     )
     if args.report_only:
         return _write_benchmark_report(settings.out)

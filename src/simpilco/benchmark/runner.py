@@ -39,7 +39,7 @@ from typing import Any
 from simpilco.benchmark.suite import Suite, get_suite, is_pendulum
 from simpilco.errors import ConfigError
 from simpilco.learners.api import learn, resume
-from simpilco.learners.config import LEARNERS
+from simpilco.learners.config import LEARNERS, LearnerConfig
 
 __all__ = [
     "BenchmarkSettings",
@@ -68,6 +68,9 @@ class RunSpec:
         wall_budget: its wall-clock budget (s), over all its sessions.
         path: its run directory.
         options: further :class:`~simpilco.learners.config.LearnerConfig` fields.
+        checked: the names among ``options`` given on the command line
+            (``--learner-option``); a half-finished run made with other
+            values for them is not resumed.
     """
 
     learner: str
@@ -77,6 +80,7 @@ class RunSpec:
     wall_budget: float
     path: str
     options: dict[str, Any] = field(default_factory=dict)
+    checked: tuple[str, ...] = ()
 
     @property
     def label(self) -> str:
@@ -113,6 +117,7 @@ class BenchmarkSettings:
     max_rollouts_pendulum: int
     max_rollouts_cartpole: int
     wall_budget: float
+    learner_options: tuple[tuple[str, Any], ...] = ()
 
     @classmethod
     def resolve(
@@ -127,8 +132,14 @@ class BenchmarkSettings:
         max_rollouts_pendulum: int | None = None,
         max_rollouts_cartpole: int | None = None,
         wall_budget: float | None = None,
+        learner_options: Iterable[str] | dict[str, Any] | None = None,
     ) -> BenchmarkSettings:
-        """Settings from the suite's defaults and the options given."""
+        """Settings from the suite's defaults and the options given.
+
+        ``learner_options`` are :class:`~simpilco.learners.config.LearnerConfig`
+        fields given to every run (``NAME=VALUE`` strings, the value read as
+        JSON where it parses, or a dict), on top of the suite's own.
+        """
         spec = get_suite(suite)
         if learners is None:
             chosen = spec.learners
@@ -181,6 +192,7 @@ class BenchmarkSettings:
                 2,
             ),
             wall_budget=float(budget),
+            learner_options=_learner_options(learner_options),
         )
 
     @property
@@ -211,13 +223,18 @@ class BenchmarkSettings:
                 str(self.max_rollouts_cartpole),
                 "--wall-budget",
                 f"{self.wall_budget:g}",
+                *(
+                    arg
+                    for name, value in self.learner_options
+                    for arg in ("--learner-option", f"{name}={json.dumps(value)}")
+                ),
             ]
         )
 
     def runs(self) -> list[RunSpec]:
         """Every run, configuration by configuration, learner by learner, seed by seed."""
         suite = self.suite_spec
-        options = {"plots": False, **suite.options}
+        options = {"plots": False, **suite.options, **dict(self.learner_options)}
         return [
             RunSpec(
                 learner=learner,
@@ -229,6 +246,7 @@ class BenchmarkSettings:
                 wall_budget=self.wall_budget,
                 path=str(self.out / "runs" / learner / system / f"seed{seed}"),
                 options=options,
+                checked=tuple(name for name, _ in self.learner_options),
             )
             for system in self.systems
             for learner in self.learners
@@ -241,7 +259,41 @@ class BenchmarkSettings:
         data["learners"] = list(self.learners)
         data["systems"] = list(self.systems)
         data["out"] = str(self.out)
+        data["learner_options"] = dict(self.learner_options)
         return data
+
+
+_FIXED_BY_THE_RUNNER = ("learner", "system", "seed", "max_rollouts", "system_overrides", "plots")
+
+
+def _learner_options(given: Iterable[str] | dict[str, Any] | None) -> tuple[tuple[str, Any], ...]:
+    """Parse and check ``NAME=VALUE`` learner options (each a ConfigError if bad)."""
+    if given is None:
+        return ()
+    if isinstance(given, dict):
+        pairs = list(given.items())
+    else:
+        pairs = []
+        for item in given:
+            name, sep, text = item.partition("=")
+            if not sep or not name.strip():
+                raise ConfigError(f"--learner-option must be NAME=VALUE, got {item!r}")
+            try:
+                value = json.loads(text)
+            except json.JSONDecodeError:
+                value = text
+            pairs.append((name.strip(), value))
+    fields = set(LearnerConfig.__dataclass_fields__)
+    for name, _ in pairs:
+        if name not in fields or name in _FIXED_BY_THE_RUNNER:
+            allowed = sorted(fields - set(_FIXED_BY_THE_RUNNER))
+            raise ConfigError(
+                f"--learner-option {name!r} is not a learner option the benchmark can set; "
+                f"choose from {', '.join(allowed)}"
+            )
+    options = dict(pairs)
+    LearnerConfig(**options)  # every value in its range, or a ConfigError naming it
+    return tuple(sorted(options.items()))
 
 
 # ---- one run ---------------------------------------------------------------------------
@@ -334,6 +386,22 @@ def execute(spec: RunSpec) -> RunOutcome:
     path = Path(spec.path)
     if state == "finished":
         return RunOutcome(spec, "skipped", _read_json(path / "summary.json"), 0.0)
+    if state == "partial":
+        # A half-finished run continues with its own configuration; one made
+        # with other options than these is not silently mixed into the results.
+        stored = (_read_json(path / "config.json") or {}).get("learner", {})
+        made = {name: stored.get(name, getattr(LearnerConfig(), name)) for name in spec.checked}
+        differ = {
+            name: (made[name], spec.options[name])
+            for name in spec.checked
+            if made[name] != spec.options[name]
+        }
+        if differ:
+            message = "; ".join(
+                f"{name} is {old!r} in the run, {new!r} in this benchmark"
+                for name, (old, new) in differ.items()
+            )
+            return RunOutcome(spec, "error", None, 0.0, f"options differ: {message}")
     spent = float(load_status(spec).get("elapsed_seconds", 0.0))
 
     def elapsed() -> float:

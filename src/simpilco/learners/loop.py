@@ -257,8 +257,7 @@ class _Learner:
         opt = lbfgs(
             value_and_grad,
             np.asarray(flat0),
-            max_iterations=self.config.policy_iterations
-            or default_policy_iterations(self.system),
+            max_iterations=self.config.policy_iterations or default_policy_iterations(self.system),
             restarts=self.config.policy_restarts,
             seed=_seed(self.config.seed, index, "lbfgs"),
             callback=lambda it, J: self.reporter.update(f"iteration {it}, J = {J:.3f}"),
