@@ -32,6 +32,7 @@ from simpilco.engine import (
     noise_variance,
     posterior,
     predict,
+    select_inducing_inputs,
 )
 from simpilco.engine.sparse_gp import INDUCING_JITTER
 
@@ -174,3 +175,26 @@ def test_initial_inducing_inputs_are_distinct_training_inputs():
     assert all(any(np.array_equal(z, x) for x in X) for z in Z)
     with pytest.raises(ValueError, match="n_inducing"):
         initial_inducing_inputs(X, 11, seed=1)
+
+
+def test_selected_inducing_inputs_cover_the_data_better_than_random_subsets():
+    """Farthest-point selection: distinct training inputs, the latest among them,
+    deterministic, and a covering radius (the largest lengthscale-scaled
+    distance from a training input to its nearest inducing input) no larger
+    than that of any of 20 random subsets of the same size."""
+    rng, X, Y, _, hyper, _ = _case(*CASES[2])
+    scale = np.exp(np.asarray(hyper.log_lengthscales).mean(0))
+
+    def radius(Z):
+        d = (((X[:, None, :] - np.asarray(Z)[None, :, :]) / scale) ** 2).sum(-1)
+        return float(np.sqrt(d.min(1).max()))
+
+    Z = np.asarray(select_inducing_inputs(X, 20, hyper))
+    assert len({tuple(z) for z in Z}) == 20
+    assert all(any(np.array_equal(z, x) for x in X) for z in Z)
+    assert any(np.array_equal(z, X[-1]) for z in Z)
+    np.testing.assert_array_equal(Z, np.asarray(select_inducing_inputs(X, 20, hyper)))
+    random_radii = [radius(initial_inducing_inputs(X, 20, seed)) for seed in range(20)]
+    assert radius(Z) <= min(random_radii)
+    with pytest.raises(ValueError, match="n_inducing"):
+        select_inducing_inputs(X, len(X) + 1, hyper)

@@ -123,34 +123,32 @@ def test_later_gp_fits_start_from_the_previous_optimum(tmp_path, monkeypatch):
             np.testing.assert_array_equal(np.asarray(value), saved["gp_" + name])
 
 
-def test_sparse_gp_takes_over_past_the_inducing_size_and_starts_from_its_last_inputs(
-    tmp_path, monkeypatch
-):
+def test_sparse_gp_takes_over_past_the_inducing_size(tmp_path, monkeypatch):
     """With ``inducing_inputs = 15`` and 10-step pendulum rollouts (20 then 30
-    training points; inputs dtheta, sin, cos, u), every fit uses FITC; the
-    second starts from the first's saved inducing inputs. With 25, the first
-    fit (20 points) stays exact."""
+    training points; inputs dtheta, sin, cos, u), every policy is optimised
+    on the FITC posterior of the inducing inputs saved with it; with 25, the
+    first (20 points) on the exact GP."""
     import simpilco.learners.loop as loop
 
-    starts = []
-    original = loop.fit_inducing_inputs
+    used = []
+    original = loop.fitc_posterior
 
-    def recording(data, hyper, start, **kwargs):
-        starts.append(np.asarray(start))
-        return original(data, hyper, start, **kwargs)
+    def recording(data, hyper, inducing):
+        used.append(np.asarray(inducing))
+        return original(data, hyper, inducing)
 
-    monkeypatch.setattr(loop, "fit_inducing_inputs", recording)
+    monkeypatch.setattr(loop, "fitc_posterior", recording)
     out = tmp_path / "sparse"
     learn(
         "pendulum", "pilco", 5, out, max_rollouts=4, initial_rollouts=2, inducing_inputs=15, **TINY
     )
-    metrics = RunDirectory.open(out).load_metrics()
-    fitted = [m for m in metrics if m["kind"] == "policy"]
+    fitted = [m for m in RunDirectory.open(out).load_metrics() if m["kind"] == "policy"]
     assert [m["n_train"] for m in fitted] == [20, 30]
     assert all(m["sparse_gp"]["inducing_inputs"] == 15 for m in fitted)
-    assert len(starts) == 2 and starts[0].shape == (15, 4)
-    with np.load(out / "policies" / "policy_002.npz") as saved:
-        np.testing.assert_array_equal(starts[1], saved["gp_inducing"])
+    assert len(used) == 2 and used[0].shape == (15, 4)
+    for index, inducing in zip((2, 3), used, strict=True):
+        with np.load(out / "policies" / f"policy_{index:03d}.npz") as saved:
+            np.testing.assert_array_equal(inducing, saved["gp_inducing"])
 
     out = tmp_path / "mixed"
     learn(

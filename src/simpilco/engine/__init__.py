@@ -7,8 +7,9 @@ Public API:
 
 * GP: :func:`fit_gp`, :func:`predict`, :func:`posterior`,
   :func:`log_marginal_likelihood`, :class:`GPPosterior`.
-* Sparse GP (FITC, shared inducing inputs): :func:`fit_inducing_inputs`,
-  :func:`fitc_posterior`, :func:`initial_inducing_inputs`; its posterior
+* Sparse GP (FITC, shared inducing inputs): :func:`fitc_posterior`,
+  :func:`select_inducing_inputs`, :func:`fit_inducing_inputs`,
+  :func:`initial_inducing_inputs`; its posterior
   is a :class:`GPPosterior`, so everything below takes it unchanged.
 * Moment matching at a Gaussian input: :func:`gp_moments` (mean,
   covariance, input-output coefficient), :func:`augment_angles`,
@@ -70,6 +71,7 @@ from simpilco.engine.sparse_gp import (
     fitc_negative_log_likelihood,
     fitc_posterior,
     initial_inducing_inputs,
+    select_inducing_inputs,
 )
 from simpilco.engine.trig import augment_angles, feature_moments, features, sin_moments
 
@@ -92,6 +94,7 @@ __all__ = [
     "fitc_negative_log_likelihood",
     "fitc_posterior",
     "initial_inducing_inputs",
+    "select_inducing_inputs",
     "gp_moments",
     "gp_mean_moments",
     "augment_angles",

@@ -61,6 +61,7 @@ __all__ = [
     "fitc_negative_log_likelihood",
     "fitc_posterior",
     "initial_inducing_inputs",
+    "select_inducing_inputs",
     "fit_inducing_inputs",
 ]
 
@@ -163,6 +164,31 @@ def initial_inducing_inputs(inputs, n_inducing: int, seed: int) -> jnp.ndarray:
         )
     rows = np.random.default_rng(seed).choice(len(inputs), size=n_inducing, replace=False)
     return jnp.asarray(inputs[np.sort(rows)])
+
+
+def select_inducing_inputs(inputs, n_inducing: int, hyper: GPHyperparameters) -> jnp.ndarray:
+    """``n_inducing`` training inputs spread over the data (greedy farthest points).
+
+    Distances are measured in units of the lengthscales (their geometric
+    mean over the outputs). The first point is the most recent input; each
+    next one is the input farthest from all chosen so far, so every region
+    the data visit, however sparsely (the few points of a first swing-up),
+    gets an inducing input. Deterministic; ``O(n M)``.
+    """
+    inputs = np.asarray(inputs, dtype=np.float64)
+    n = len(inputs)
+    if not 0 < n_inducing <= n:
+        raise ValueError(
+            f"n_inducing must be between 1 and the number of inputs ({n}), got {n_inducing}"
+        )
+    scaled = inputs / np.exp(np.asarray(hyper.log_lengthscales).mean(0))
+    chosen = [n - 1]
+    distance = ((scaled - scaled[-1]) ** 2).sum(1)
+    for _ in range(n_inducing - 1):
+        nxt = int(np.argmax(distance))
+        chosen.append(nxt)
+        distance = np.minimum(distance, ((scaled - scaled[nxt]) ** 2).sum(1))
+    return jnp.asarray(inputs[np.sort(chosen)])
 
 
 @jax.jit

@@ -39,12 +39,12 @@ class LearnerConfig:
         gp_restarts: random restarts of the first GP hyperparameter training
             (>= 0); later trainings start from the previous optimum and
             PILCO's default start instead.
-        gp_iterations: L-BFGS iterations per GP hyperparameter start (>= 1),
-            and for fitting the inducing inputs of the sparse GP.
+        gp_iterations: L-BFGS iterations per GP hyperparameter start (>= 1).
         inducing_inputs: once the training set has more points than this,
             the policy is optimised on a FITC sparse GP with this many
-            inducing inputs (:mod:`simpilco.engine.sparse_gp`; PILCO uses
-            300); 0 keeps the exact GP at every size.
+            inducing inputs spread over the data
+            (:func:`~simpilco.engine.sparse_gp.select_inducing_inputs`;
+            PILCO uses 300); 0 keeps the exact GP at every size.
         cma_sigma: initial CMA-ES step size (> 0), ``difference`` and ``residual``.
         cma_popsize: CMA-ES population (40); 0 uses pycma's default ``4 + 3 ln n``.
         cma_generations: most CMA-ES generations, over all runs (>= 1).

@@ -42,10 +42,11 @@ from simpilco.engine import (
     RBFPolicy,
     SaturatingCost,
     fit_gp,
-    fit_inducing_inputs,
-    initial_inducing_inputs,
+    fitc_negative_log_likelihood,
+    fitc_posterior,
     make_data,
     noise_variance,
+    select_inducing_inputs,
 )
 from simpilco.learners.config import LearnerConfig
 from simpilco.learners.frame import ModelFrame
@@ -73,7 +74,6 @@ _PURPOSES = {
     "lbfgs": 5,
     "cma": 6,
     "refine": 7,
-    "inducing": 8,
 }
 
 
@@ -184,7 +184,7 @@ class _Learner:
             self._after_rollout(records, metrics)
         params = self._latest_params(records, initial_params)
         while not self._done(metrics):
-            params, record, line = self._iteration(records, frame, params, *self._last_gp(records))
+            params, record, line = self._iteration(records, frame, params, self._last_gp(records))
             records.append(record)
             metrics.append(line)
             self._after_rollout(records, metrics)
@@ -201,9 +201,7 @@ class _Learner:
         first = next((m["rollout"] for m in metrics if m["success"]), None)
         return first is not None and len(metrics) >= first + 1 + self.config.confirm_rollouts
 
-    def _iteration(
-        self, records, frame: ModelFrame | ResidualFrame, params, previous_gp, previous_inducing
-    ):
+    def _iteration(self, records, frame: ModelFrame | ResidualFrame, params, previous_gp):
         index = len(records)
         started = time.perf_counter()
         usable = [(r.states, r.controls) for r in records if not r.failed]
@@ -223,21 +221,16 @@ class _Learner:
             pad_to=pad_to,
             start=previous_gp,
         )
-        dynamics, sparse = gp.posterior, None
+        dynamics, inducing = gp.posterior, None
         n_inducing = self.config.inducing_inputs
         if 0 < n_inducing < len(inputs):
-            # PILCO's train.m: the full GP's hyperparameters, then the inducing
-            # inputs fitted to the FITC likelihood, from the previous ones.
-            self.reporter.update(f"fitting {n_inducing} inducing inputs")
-            shape = (n_inducing, inputs.shape[1])
-            if previous_inducing is None or previous_inducing.shape != shape:
-                seed = _seed(self.config.seed, index, "inducing")
-                previous_inducing = initial_inducing_inputs(inputs, n_inducing, seed)
+            # The full GP's hyperparameters, FITC on inducing inputs spread over
+            # the data. They are not fitted to the FITC likelihood as in PILCO's
+            # train.m: on a cart-pole that raised the predicted J of a policy
+            # from 14.0 (exact GP) to 22-25 (docs/notes/sparse-gp.md).
             data = make_data(inputs, targets, pad_to)
-            sparse = fit_inducing_inputs(
-                data, gp.hyperparameters, previous_inducing, max_iter=self.config.gp_iterations
-            )
-            dynamics = sparse.posterior
+            inducing = select_inducing_inputs(inputs, n_inducing, gp.hyperparameters)
+            dynamics = fitc_posterior(data, gp.hyperparameters, inducing)
         gp_seconds = self.reporter.end()
 
         self.reporter.begin(f"rollout {index}: policy optimisation")
@@ -279,7 +272,7 @@ class _Learner:
                 "predicted_costs": np.asarray(prediction.costs),
                 "predicted_J": np.asarray(best["J"]),
                 **{"gp_" + k: np.asarray(v) for k, v in gp.hyperparameters._asdict().items()},
-                **({} if sparse is None else {"gp_inducing": np.asarray(sparse.inducing)}),
+                **({} if inducing is None else {"gp_inducing": np.asarray(inducing)}),
             },
         )
         record = self._rollout(index, "policy", params, policy_file)
@@ -299,11 +292,12 @@ class _Learner:
             "seconds_gp": gp_seconds,
             "seconds_policy": policy_seconds,
         }
-        if sparse is not None:
+        if inducing is not None:
             extra["sparse_gp"] = {
                 "inducing_inputs": n_inducing,
-                "negative_log_likelihood": sparse.negative_log_likelihood,
-                "iterations": sparse.iterations,
+                "negative_log_likelihood": np.asarray(
+                    fitc_negative_log_likelihood(data, gp.hyperparameters, inducing)
+                ),
             }
         line = self._metrics_line(record, started, extra)
         self.reporter.log(
@@ -482,19 +476,16 @@ class _Learner:
         self.run.rewrite_metrics(metrics)
         return metrics
 
-    def _last_gp(self, records) -> tuple[GPHyperparameters | None, jnp.ndarray | None]:
-        """The GP optimum (and inducing inputs, if sparse) of the last policy,
-        saved with it before it ran; ``None`` where there is none."""
+    def _last_gp(self, records) -> GPHyperparameters | None:
+        """The GP optimum of the last policy, saved with it before it ran."""
         for record in reversed(records):
             if record.kind == "policy":
                 stored = self.run.load_arrays(record.policy_file)
                 names = ["gp_" + f for f in GPHyperparameters._fields]
                 if not all(name in stored for name in names):  # written before they were kept
-                    return None, None
-                hyper = GPHyperparameters(*(jnp.asarray(stored[name]) for name in names))
-                inducing = stored.get("gp_inducing")
-                return hyper, None if inducing is None else jnp.asarray(inducing)
-        return None, None
+                    return None
+                return GPHyperparameters(*(jnp.asarray(stored[name]) for name in names))
+        return None
 
     def _latest_params(self, records, initial_params):
         for record in reversed(records):
