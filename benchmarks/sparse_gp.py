@@ -4,13 +4,15 @@ For training sets of growing size from real rollouts of a system, prints one
 JSON object with, per size ``n``:
 
 * ``fit_gp_s``: exact hyperparameter training (``fit_gp``, no restarts);
-* ``inducing_fit_s`` and ``inducing_iterations``: fitting ``M`` inducing
-  inputs from a random subset (``fit_inducing_inputs``);
-* for the exact and the sparse posterior: ``compile_s`` (first call of the
-  jitted ``J`` and ``dJ/dtheta`` less one steady call) and ``steady_ms``
-  (median of the repeats);
+* for the exact posterior and the FITC posterior on ``M`` inducing inputs
+  selected as the learners select them (``select_inducing_inputs``):
+  ``compile_s`` (first call of the jitted ``J`` and ``dJ/dtheta`` less one
+  steady call) and ``steady_ms`` (median of the repeats);
 * ``J_exact``, ``J_sparse``: the expected return of one policy under each,
-  and ``policy_cost_ratio``, steady time exact / sparse.
+  and ``policy_cost_ratio``, steady time exact / sparse;
+* ``J_fitted`` with ``inducing_fit_s`` and ``inducing_iterations``: the
+  same with the inducing inputs fitted to the FITC likelihood from a random
+  subset, as PILCO's ``train.m`` does (``fit_inducing_inputs``).
 
 The data are rollouts of the real system (simulated, with its measurement
 noise) under random policies: RBF policies with large random targets, so
@@ -51,8 +53,10 @@ from simpilco.engine import (
     expected_return_and_grad,
     fit_gp,
     fit_inducing_inputs,
+    fitc_posterior,
     initial_inducing_inputs,
     make_data,
+    select_inducing_inputs,
 )
 from simpilco.learners import RunDirectory
 from simpilco.learners.frame import ModelFrame
@@ -156,15 +160,18 @@ def main() -> None:
         row["J_exact"] = J_exact
         if args.inducing < n:
             data = make_data(inputs, targets)
+            selected = select_inducing_inputs(inputs, args.inducing, gp.hyperparameters)
+            sparse = fitc_posterior(data, gp.hyperparameters, selected)
+            compile_s, sparse_ms = _timed(objective(sparse), args.repeats)
+            row["sparse"] = {"compile_s": round(compile_s, 2), "steady_ms": round(sparse_ms, 1)}
+            row["J_sparse"] = float(objective(sparse)()[0])
+            row["policy_cost_ratio"] = round(steady_ms / sparse_ms, 2)
             start = initial_inducing_inputs(inputs, args.inducing, seed=0)
             t0 = time.perf_counter()
-            sparse = fit_inducing_inputs(data, gp.hyperparameters, start, args.gp_iterations)
+            fitted = fit_inducing_inputs(data, gp.hyperparameters, start, args.gp_iterations)
             row["inducing_fit_s"] = round(time.perf_counter() - t0, 2)
-            row["inducing_iterations"] = sparse.iterations
-            compile_s, sparse_ms = _timed(objective(sparse.posterior), args.repeats)
-            row["sparse"] = {"compile_s": round(compile_s, 2), "steady_ms": round(sparse_ms, 1)}
-            row["J_sparse"] = float(objective(sparse.posterior)()[0])
-            row["policy_cost_ratio"] = round(steady_ms / sparse_ms, 2)
+            row["inducing_iterations"] = fitted.iterations
+            row["J_fitted"] = float(objective(fitted.posterior)()[0])
         results.append(row)
         print(json.dumps(row), flush=True, file=sys.stderr)
 
