@@ -508,6 +508,26 @@ def test_residual_targets_compare_with_difference(tmp_path, system, residual, me
     assert measured.endswith(" vs 3")
 
 
+@pytest.mark.parametrize(
+    ("system", "counts", "target", "measured", "met"),
+    [
+        ("cartpole", [4, 7, 10], "`pilco` median real rollouts to success <= 8", "7", True),
+        ("cartpole", [9, None, 4], "`pilco` median real rollouts to success <= 8", "9", False),
+        ("cartpole-band/k25", [5, 15, 3],
+         "`pilco` succeeds within 15 real rollouts on every seed", "3 of 3 seeds", True),
+        ("cartpole-band/k25", [5, None, 3],
+         "`pilco` succeeds within 15 real rollouts on every seed", "2 of 3 seeds", False),
+    ],
+)  # fmt: skip
+def test_pilco_targets(tmp_path, system, counts, target, measured, met):
+    out = tmp_path / "b"
+    for seed, count in enumerate(counts):
+        fake_run(run_path(out, "pilco", system, seed), "pilco", system, seed,
+                 to_success=count, rollouts=count or 16, max_rollouts=16)  # fmt: skip
+    found = {t: (m, ok) for t, m, ok in report_module.targets(system, {"pilco": collect(out)})}
+    assert found[target] == (measured, met)
+
+
 def test_representative_seed_and_thesis_coordinates(tmp_path):
     out = tmp_path / "b"
     system = "pendulum-spring/k100"

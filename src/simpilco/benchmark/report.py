@@ -31,6 +31,10 @@ __all__ = ["RunData", "collect", "quantile", "write_report"]
 _THESIS_NAMES = {"difference": "Our Algorithm", "pilco": "PILCO"}
 _SUCCESS_RATE_TARGET = 0.8
 _RESIDUAL_SUCCESS_RATE_TARGET = 0.9
+_PILCO_TARGETS = {"cartpole": 8}
+"""Issue 4: most median real rollouts to success of ``pilco`` (published PILCO results)."""
+_PILCO_BUDGET_SYSTEMS = {"pendulum-spring/k100": 15, "cartpole-band/k25": 15}
+"""Issue 4: ``pilco`` must succeed within this many real rollouts on every seed."""
 
 
 @dataclass(frozen=True)
@@ -354,7 +358,44 @@ def targets(
 
     ``met`` is ``None`` where it cannot be measured (no ``pilco`` runs).
     """
-    return _thesis_targets(system, by_learner) + _residual_targets(system, by_learner)
+    return (
+        _pilco_targets(system, by_learner)
+        + _thesis_targets(system, by_learner)
+        + _residual_targets(system, by_learner)
+    )
+
+
+def _pilco_targets(
+    system: str, by_learner: dict[str, list[RunData]]
+) -> list[tuple[str, str, bool | None]]:
+    """Issue 4: ``pilco``'s median real rollouts on PILCO's cart-pole, and success
+    on every seed within a rollout budget on two thesis configurations."""
+    runs = by_learner.get("pilco", [])
+    if not runs:
+        return []
+    counts = [r.to_success() for r in runs]
+    out = []
+    if system in _PILCO_TARGETS:
+        limit = _PILCO_TARGETS[system]
+        median = quantile(counts, 0.5)
+        out.append(
+            (
+                f"`pilco` median real rollouts to success <= {limit}",
+                _number(median),
+                bool(median <= limit),
+            )
+        )
+    if system in _PILCO_BUDGET_SYSTEMS:
+        limit = _PILCO_BUDGET_SYSTEMS[system]
+        within = sum(c <= limit for c in counts)
+        out.append(
+            (
+                f"`pilco` succeeds within {limit} real rollouts on every seed",
+                f"{within} of {len(runs)} seeds",
+                within == len(runs),
+            )
+        )
+    return out
 
 
 def _residual_targets(
