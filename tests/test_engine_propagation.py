@@ -273,3 +273,109 @@ def test_one_step_close_to_monte_carlo(system, reference):
         err_small, se = small[name]
         assert err_small <= 0.1 + 5.0 * se, (name, err_small, se)
         assert err_small <= 0.5 * err_big + 5.0 * se, (name, err_big, err_small, se)
+
+
+# ----------------------------------------------------------------------------- reference inputs
+
+
+def _gp_seeing_reference(p: Problem, ref_lengthscale: float | None, seed: int = 5):
+    """``p``'s GP data with features of random reference states appended as inputs.
+
+    ``ref_lengthscale`` None: PILCO-style lengthscales (the spread) for the new
+    inputs too; a number: that lengthscale for them (huge: the GP ignores them).
+    Returns ``(gp_with_reference_inputs, gp_without)`` on the same targets.
+    """
+    rng = np.random.default_rng(seed)
+    inputs = np.asarray(p.gp.inputs)
+    n = inputs.shape[0]
+    ref_states = rng.uniform(-1.0, 1.0, (n, p.D))
+    ref_states[:, p.angles[0]] = rng.uniform(-np.pi, np.pi, n)
+    # smooth targets that depend on the reference state too
+    targets = np.sin(inputs @ rng.standard_normal((inputs.shape[1], p.D))) + 0.3 * np.cos(
+        ref_states[:, :1]
+    )
+    ref_feats = np.asarray(
+        dynamics_features(np.zeros((n, p.D)), np.zeros((n, p.F)), p.angles, ref_states)
+    )[:, inputs.shape[1] :]
+    aug = np.concatenate([inputs, ref_feats], axis=1)
+    spread = np.log(np.maximum(aug.std(0), 1e-3))
+    log_l = np.tile(spread, (p.D, 1))
+    if ref_lengthscale is not None:
+        log_l[:, inputs.shape[1] :] = np.log(ref_lengthscale)
+    hyper = GPHyperparameters(
+        jnp.asarray(log_l),
+        jnp.asarray(np.log(targets.std(0))),
+        jnp.asarray(np.log(np.maximum(0.05, 0.2 * targets.std(0)))),
+    )
+    seeing = posterior(make_data(aug, targets), hyper)
+    plain = posterior(
+        make_data(inputs, targets),
+        hyper._replace(log_lengthscales=jnp.asarray(log_l[:, : inputs.shape[1]])),
+    )
+    return seeing, plain
+
+
+def test_reference_inputs_the_gp_ignores_change_nothing():
+    """With lengthscale 1e6 on the reference features the kernel does not depend
+    on them (to 1e-12), so J with reference inputs must equal J of the GP
+    without them: the plumbing (which block, which cross-covariance) is right."""
+    p = make_problem("cartpole")
+    ref = nonzero_reference(p, GRAD_HORIZON)
+    seeing, plain = _gp_seeing_reference(p, ref_lengthscale=1e6)
+    args = (p.cost, p.init, ref)
+    J_seeing = expected_return(p.policy, p.params, seeing, *args, p.angles, True)
+    J_plain = expected_return(p.policy, p.params, plain, *args, p.angles, False)
+    np.testing.assert_allclose(float(J_seeing), float(J_plain), rtol=1e-9)
+
+
+def test_reference_inputs_one_step_close_to_monte_carlo():
+    """One step with reference inputs the GP uses, against Monte Carlo with the
+    GP evaluated at ``[features(q), features(x^A_0)]``: the same tolerance and
+    shrinking-spread argument as :func:`test_one_step_close_to_monte_carlo`."""
+    p = make_problem("cartpole")
+    ref = nonzero_reference(p, 1)
+    seeing, _ = _gp_seeing_reference(p, ref_lengthscale=None)
+    eps = np.random.default_rng(13).standard_normal((200_000, p.D))
+    errors = []
+    for spread in (0.2, 0.05):
+        init = Gaussian(p.init.mean, jnp.asarray(spread**2 * np.eye(p.D)))
+        pred = predict_trajectory(
+            p.policy, p.params, seeing, p.cost, init, ref, p.angles, reference_inputs=True
+        )
+        s0 = np.asarray(p.init.mean) + spread * eps
+        u = np.asarray(_vmapped_policy(p.policy)(p.params, jnp.asarray(s0 + ref.states[0])))
+        ref_rows = np.broadcast_to(np.asarray(ref.states[0]), s0.shape)
+        q = dynamics_features(s0, u - np.asarray(ref.controls[0]), p.angles, ref_rows)
+        f_mean, f_var = predict(seeing, q)
+        x1 = s0 + np.asarray(f_mean) + np.asarray(ref.states[1])
+        c = x1 - x1.mean(0)
+        spread_part = c[:, :, None] * c[:, None, :]
+        prod = spread_part + np.asarray(f_var)[:, :, None] * np.eye(p.D)[None]
+        std = np.sqrt(np.diag(spread_part.mean(0)))
+        scale = np.outer(std, std)
+        se = max(
+            (x1.std(0, ddof=1) / np.sqrt(len(x1)) / std).max(),
+            (prod.std(0, ddof=1) / np.sqrt(len(x1)) / scale).max(),
+        )
+        err = max(
+            (np.abs(x1.mean(0) - np.asarray(pred.means[1])) / std).max(),
+            (np.abs(prod.mean(0) - np.asarray(pred.covs[1])) / scale).max(),
+        )
+        errors.append((err, se))
+    (err_big, _), (err_small, se) = errors
+    assert err_small <= 0.1 + 5.0 * se, (err_small, se)
+    assert err_small <= 0.5 * err_big + 5.0 * se, (err_big, err_small, se)
+
+
+def test_reference_inputs_gradient_matches_central_differences():
+    p = make_problem("cartpole")
+    ref = nonzero_reference(p, GRAD_HORIZON)
+    seeing, _ = _gp_seeing_reference(p, ref_lengthscale=None)
+    args = (seeing, p.cost, p.init, ref)
+    value_and_grad = partial(
+        expected_return_and_grad, p.policy, angles=p.angles, reference_inputs=True
+    )
+    _, grad = value_and_grad(p.params, *args)
+    assert_matches_central_differences(
+        lambda params: value_and_grad(params, *args)[0], p.params, grad, n_checks=10, seed=21
+    )

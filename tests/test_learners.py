@@ -160,6 +160,28 @@ def test_sparse_gp_takes_over_past_the_inducing_size(tmp_path, monkeypatch):
         assert "gp_inducing" not in saved
 
 
+def test_difference_with_reference_inputs_trains_on_them(tmp_path, monkeypatch):
+    """``reference_inputs``: the GP's inputs are the thesis' (dtheta, sin, cos, u
+    for the pendulum) followed by the reference state's features; the
+    propagation is told so. Other learners refuse the option."""
+    import simpilco.learners.loop as loop
+
+    widths = []
+    original = loop.fit_gp
+
+    def recording(inputs, targets, **kwargs):
+        widths.append(np.asarray(inputs).shape[1])
+        return original(inputs, targets, **kwargs)
+
+    monkeypatch.setattr(loop, "fit_gp", recording)
+    out = tmp_path / "run"
+    learn("pendulum", "difference", 2, out, max_rollouts=2, reference_inputs=True, **TINY)
+    assert widths == [4 + 3]
+    assert RunDirectory.open(out).config.reference_inputs is True
+    with pytest.raises(ConfigError, match="reference_inputs applies to the difference learner"):
+        LearnerConfig(learner="residual", reference_inputs=True)
+
+
 # The CLI in a child process whose policy optimisation sleeps 0.5 s per evaluation
 # (numbers unchanged), so that a signal sent just after it starts lands inside it.
 # A shell's background job inherits SIGINT ignored, and then Python raises no

@@ -242,6 +242,11 @@ def _configure_learn(p: argparse.ArgumentParser) -> None:
         help="residual: push the state distribution through the simplified model by "
         "linearisation or the unscented transform (default %(default)s)",
     )
+    p.add_argument(
+        "--reference-inputs",
+        action="store_true",
+        help="difference: the GP also sees the reference state x^A_t (beyond the thesis)",
+    )
     p.add_argument("--no-plots", action="store_true", help="write no figures")
     p.add_argument("--quiet", action="store_true", help="print no progress")
 
@@ -300,6 +305,7 @@ def _run_learn(args: argparse.Namespace) -> int:
             "cma_sigma",
             "cma_anchor",
             "residual_moments",
+            "reference_inputs",
         )
     }
     try:

@@ -23,7 +23,15 @@ One step from ``s_t ~ N(m, S)``:
 5. the cost is taken of the real state ``x^R_{t+1} ~ N(m' + x^A_{t+1}, S')``
    (eq. 3.5-3.7, 3.13).
 
-With a zero reference this is PILCO's ``propagate.m``. Steps 1-2
+With a zero reference this is PILCO's ``propagate.m``.
+
+Optionally (``reference_inputs``, beyond the thesis) the GP also sees the
+reference state: its input is ``[features(q), features(x^A_t)]``, the
+second block deterministic (zero variance, no cross-covariance), so the
+learned difference dynamics may depend on where along the reference the
+system is. The moment-matching formulas hold unchanged for an input
+covariance that is zero in some coordinates (``B`` and ``R`` stay
+positive definite), and ``Cov[q, Delta]`` only involves the first block. Steps 1-2
 (:func:`state_control_moments`), step 3 (:func:`gp_at_features`) and the
 scan over the horizon (:func:`scan_prediction`) are shared with the
 residual model of :mod:`simpilco.engine.residual`. The expected return
@@ -96,14 +104,20 @@ def zero_reference(horizon: int, state_dim: int, control_dim: int) -> Reference:
     return Reference(jnp.zeros((horizon + 1, state_dim)), jnp.zeros((horizon, control_dim)))
 
 
-def dynamics_features(states, controls, angles: Sequence[int]) -> jnp.ndarray:
+def dynamics_features(
+    states, controls, angles: Sequence[int], reference_states=None
+) -> jnp.ndarray:
     """GP inputs for deterministic ``(states (N, D), controls (N, F))``.
 
     The order ``[s without angles, u, sin(angles), cos(angles)]`` is the
-    one :func:`predict_trajectory` feeds the GP.
+    one :func:`predict_trajectory` feeds the GP; with ``reference_states``
+    ``(N, D)`` their features follow (the ``reference_inputs`` model).
     """
     q = jnp.concatenate([jnp.asarray(states), jnp.asarray(controls)], axis=-1)
-    return features(q, angles)
+    out = features(q, angles)
+    if reference_states is None:
+        return out
+    return jnp.concatenate([out, features(jnp.asarray(reference_states), angles)], axis=-1)
 
 
 def state_control_moments(policy, prepared, mean, cov, ref_x, ref_u):
@@ -144,6 +158,22 @@ def _step(policy, angles, prepared, gp: GPPosterior, mean, cov, ref_x, ref_u):
     q_mean, q_cov, u = state_control_moments(policy, prepared, mean, cov, ref_x, ref_u)
     delta, features_io = gp_at_features(gp, angles, q_mean, q_cov)
     cross_sd = (q_cov @ features_io @ delta.input_output)[:D]
+    new_mean = mean + delta.mean
+    new_cov = symmetrise(cov + delta.cov + cross_sd + cross_sd.T)
+    return new_mean, new_cov, u
+
+
+def _step_seeing_reference(policy, angles, prepared, gp: GPPosterior, mean, cov, ref_x, ref_u):
+    """:func:`_step` with the reference state's features appended to the GP input."""
+    D = mean.shape[0]
+    q_mean, q_cov, u = state_control_moments(policy, prepared, mean, cov, ref_x, ref_u)
+    q_in = feature_moments(q_mean, symmetrise(q_cov), angles)
+    ref_in = features(ref_x, angles)
+    n_q, n_ref = q_in.mean.shape[0], ref_in.shape[0]
+    in_mean = jnp.concatenate([q_in.mean, ref_in])
+    in_cov = jnp.zeros((n_q + n_ref, n_q + n_ref), dtype=mean.dtype).at[:n_q, :n_q].set(q_in.cov)
+    delta = gp_moments(gp, in_mean, in_cov)
+    cross_sd = (q_cov @ q_in.input_output @ delta.input_output[:n_q])[:D]
     new_mean = mean + delta.mean
     new_cov = symmetrise(cov + delta.cov + cross_sd + cross_sd.T)
     return new_mean, new_cov, u
@@ -199,7 +229,15 @@ def scan_prediction(
     )
 
 
-@partial(jax.jit, static_argnames=("policy", "angles"))
+_STATIC = ("policy", "angles", "reference_inputs")
+
+
+def _scan(policy, angles, params, gp, cost, init, reference, reference_inputs):
+    step = _step_seeing_reference if reference_inputs else _step
+    return scan_prediction(policy, angles, params, gp, cost, init, reference, step)
+
+
+@partial(jax.jit, static_argnames=_STATIC)
 def predict_trajectory(
     policy: Any,
     params: Any,
@@ -208,6 +246,7 @@ def predict_trajectory(
     init: Gaussian,
     reference: Reference,
     angles: tuple[int, ...] = (),
+    reference_inputs: bool = False,
 ) -> Prediction:
     """Propagate ``init`` (the distribution of ``s_0``) over the reference's horizon.
 
@@ -221,31 +260,42 @@ def predict_trajectory(
             for the difference method ``x^R_0 - x^A_0``).
         reference: ``(x^A, u^A)``; its length sets the horizon ``H``.
         angles: indices of angle coordinates of the state (static).
+        reference_inputs: the GP's inputs end with the reference state's
+            features (static; see the module docstring).
 
     Returns:
         :class:`Prediction` of the real state.
     """
-    return scan_prediction(policy, angles, params, gp, cost, init, reference)
+    return _scan(policy, angles, params, gp, cost, init, reference, reference_inputs)
 
 
-def _return(policy, angles, params, gp, cost, init, reference):
-    return scan_prediction(policy, angles, params, gp, cost, init, reference).costs[1:].sum()
+def _return(policy, angles, params, gp, cost, init, reference, reference_inputs):
+    prediction = _scan(policy, angles, params, gp, cost, init, reference, reference_inputs)
+    return prediction.costs[1:].sum()
 
 
-@partial(jax.jit, static_argnames=("policy", "angles"))
-def expected_return(policy, params, gp, cost, init, reference, angles=()) -> jnp.ndarray:
+@partial(jax.jit, static_argnames=_STATIC)
+def expected_return(
+    policy, params, gp, cost, init, reference, angles=(), reference_inputs=False
+) -> jnp.ndarray:
     """``J(theta) = sum_{t=1}^H E[c(x^R_t)]``; arguments as :func:`predict_trajectory`."""
-    return _return(policy, angles, params, gp, cost, init, reference)
+    return _return(policy, angles, params, gp, cost, init, reference, reference_inputs)
 
 
-@partial(jax.jit, static_argnames=("policy", "angles"))
-def expected_return_and_grad(policy, params, gp, cost, init, reference, angles=()):
+@partial(jax.jit, static_argnames=_STATIC)
+def expected_return_and_grad(
+    policy, params, gp, cost, init, reference, angles=(), reference_inputs=False
+):
     """``(J, dJ/dtheta)`` with the gradient a pytree like ``params``."""
-    return jax.value_and_grad(_return, argnums=2)(policy, angles, params, gp, cost, init, reference)
+    return jax.value_and_grad(_return, argnums=2)(
+        policy, angles, params, gp, cost, init, reference, reference_inputs
+    )
 
 
-@partial(jax.jit, static_argnames=("policy", "angles"))
-def expected_return_grad_and_prediction(policy, params, gp, cost, init, reference, angles=()):
+@partial(jax.jit, static_argnames=_STATIC)
+def expected_return_grad_and_prediction(
+    policy, params, gp, cost, init, reference, angles=(), reference_inputs=False
+):
     """``((J, prediction), dJ/dtheta)`` from one compiled function.
 
     The learners call this in their L-BFGS loop: the prediction that
@@ -254,7 +304,7 @@ def expected_return_grad_and_prediction(policy, params, gp, cost, init, referenc
     """
 
     def value(p):
-        prediction = scan_prediction(policy, angles, p, gp, cost, init, reference)
+        prediction = _scan(policy, angles, p, gp, cost, init, reference, reference_inputs)
         return prediction.costs[1:].sum(), prediction
 
     return jax.value_and_grad(value, has_aux=True)(params)

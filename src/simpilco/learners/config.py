@@ -57,6 +57,9 @@ class LearnerConfig:
             Gaussian propagation of the simplified model
             (:func:`~simpilco.learners.initial_policy.refine_under_propagation`);
             0 keeps the CMA-ES policy as it is (the thesis).
+        reference_inputs: ``difference`` only: the GP also takes the
+            reference state ``x^A_t`` as input (beyond the thesis;
+            :mod:`simpilco.learners.frame`).
         residual_moments: ``residual``: how the state distribution is pushed
             through the simplified model, ``"linearise"`` (about the mean) or
             ``"unscented"`` (:mod:`simpilco.engine.residual`).
@@ -82,6 +85,7 @@ class LearnerConfig:
     cma_anchor: bool = True
     cma_refine_iterations: int = 200
     residual_moments: str = "linearise"
+    reference_inputs: bool = False
     plots: bool = True
 
     def __post_init__(self) -> None:
@@ -107,6 +111,14 @@ class LearnerConfig:
             raise ConfigError(
                 f"residual_moments must be one of {', '.join(RESIDUAL_METHODS)}, "
                 f"got {self.residual_moments!r}"
+            )
+        if not isinstance(self.reference_inputs, bool):
+            raise ConfigError(
+                f"reference_inputs must be true or false, got {self.reference_inputs!r}"
+            )
+        if self.reference_inputs and self.learner != "difference":
+            raise ConfigError(
+                f"reference_inputs applies to the difference learner only, not {self.learner}"
             )
         if not isinstance(self.cma_anchor, bool):
             raise ConfigError(f"cma_anchor must be true or false, got {self.cma_anchor!r}")

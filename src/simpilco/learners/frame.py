@@ -9,6 +9,11 @@ sec. 3.1)
 
 and propagation starts from ``s_0 ~ N(mu_0 - x^A_0, Sigma_0)``. Standard
 PILCO is the zero reference: the GP then models the real state itself.
+
+With ``reference_inputs`` (beyond the thesis) the inputs also hold the
+reference state ``x^A_t``: the thesis' inputs cannot tell two moments of
+the reference apart, although the real system's difference from it (for
+a band pulling with ``-k x``: the force at ``x^A_t + s_t``) depends on it.
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ class ModelFrame:
 
     reference: Reference
     init: Gaussian
+    reference_inputs: bool = False
 
     @classmethod
     def real_state(cls, horizon: int, init_mean, init_cov, control_dim: int) -> ModelFrame:
@@ -45,13 +51,15 @@ class ModelFrame:
         return cls(ref, Gaussian(mean, jnp.asarray(init_cov, dtype=float)))
 
     @classmethod
-    def difference(cls, ref_states, ref_controls, init_mean, init_cov) -> ModelFrame:
+    def difference(
+        cls, ref_states, ref_controls, init_mean, init_cov, reference_inputs: bool = False
+    ) -> ModelFrame:
         """The thesis method: differences from the simplified model's trajectory."""
         ref = Reference(
             jnp.asarray(ref_states, dtype=float), jnp.asarray(ref_controls, dtype=float)
         )
         mean = jnp.asarray(init_mean, dtype=float) - ref.states[0]
-        return cls(ref, Gaussian(mean, jnp.asarray(init_cov, dtype=float)))
+        return cls(ref, Gaussian(mean, jnp.asarray(init_cov, dtype=float)), reference_inputs)
 
     def training_data(
         self, trajectories: Sequence[tuple[np.ndarray, np.ndarray]], angles: Sequence[int]
@@ -63,12 +71,20 @@ class ModelFrame:
         for states, controls in trajectories:
             s = states - ref_x
             u = controls - ref_u
-            inputs.append(np.asarray(dynamics_features(s[:-1], u, tuple(angles))))
+            seen = ref_x[:-1] if self.reference_inputs else None
+            inputs.append(np.asarray(dynamics_features(s[:-1], u, tuple(angles), seen)))
             targets.append(s[1:] - s[:-1])
         return np.concatenate(inputs), np.concatenate(targets)
 
     def return_grad_and_prediction(self, policy, params, gp, cost, angles):
         """``((J, prediction), dJ/dtheta)`` of ``policy`` on the GP ``gp`` in this frame."""
         return expected_return_grad_and_prediction(
-            policy, params, gp, cost, self.init, self.reference, tuple(angles)
+            policy,
+            params,
+            gp,
+            cost,
+            self.init,
+            self.reference,
+            tuple(angles),
+            reference_inputs=self.reference_inputs,
         )

@@ -324,7 +324,11 @@ class _Learner:
             frame = ResidualFrame.for_system(system, self.config.residual_moments)
         else:
             frame = ModelFrame.difference(
-                stored["states"], stored["controls"], system.init_mean, system.init_cov
+                stored["states"],
+                stored["controls"],
+                system.init_mean,
+                system.init_cov,
+                reference_inputs=self.config.reference_inputs,
             )
         return frame, self._unravel(jnp.asarray(stored["theta"]))
 
