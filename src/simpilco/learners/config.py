@@ -31,7 +31,7 @@ class LearnerConfig:
         confirm_rollouts: further learning iterations run after the first
             success, to check that it holds (>= 0).
         n_centres: RBF basis functions of the policy; 0 picks the default
-            (20; PILCO's 100 for ``pilco`` on a cart-pole).
+            (20; PILCO's 100 for ``pilco`` and ``residual`` on a cart-pole).
         policy_iterations: L-BFGS iterations per policy optimisation; 0 picks
             the default (100; PILCO's 150 on a cart-pole).
         policy_restarts: restarts from a perturbed point when the line

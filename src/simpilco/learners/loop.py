@@ -82,12 +82,18 @@ def _seed(seed: int, index: int, purpose: str) -> int:
 
 
 def default_centres(system: System, learner: str = "pilco") -> int:
-    """RBF sizes: 100 centres for ``pilco`` on a cart-pole (PILCO's
-    ``settings_cp.m``; with 10, 3 of 5 seeds of ``cartpole`` found no
-    swing-up in 13 rollouts), 20 otherwise (the ``difference`` and ``residual``
-    learners' anchored CMA-ES fits half of them to the goal LQR and searches
-    the rest, :mod:`simpilco.learners.initial_policy`)."""
-    if learner == "pilco" and system.state_dim == 4:
+    """RBF sizes: PILCO's 100 centres (``settings_cp.m``) for ``pilco`` and
+    ``residual`` on a cart-pole, 20 otherwise.
+
+    Measured on cart-poles: ``pilco`` on ``cartpole`` succeeded in 5 of 5
+    seeds with 100 centres and 2 of 5 with 10; ``residual`` on
+    ``cartpole-band/k25`` (seeds 0, 1) in 2 of 2 after 9 rollouts with 100
+    and 1 of 2 with 20. ``difference`` keeps 20 (not measured with more).
+    The anchored CMA-ES of ``difference`` and ``residual`` fits half of the
+    centres to the goal LQR and searches the rest
+    (:mod:`simpilco.learners.initial_policy`).
+    """
+    if learner in ("pilco", "residual") and system.state_dim == 4:
         return 100
     return 20
 
