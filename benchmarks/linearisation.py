@@ -50,7 +50,7 @@ import simpilco  # noqa: F401  (float64)
 from simpilco.engine import RBFParams, RBFPolicy, SaturatingCost, cost
 from simpilco.engine.residual import METHODS, predict_trajectory_residual
 from simpilco.learners.initial_policy import simplified_rollout
-from simpilco.learners.loop import default_centres
+from simpilco.learners.loop import run_centres
 from simpilco.learners.residual import ResidualFrame
 from simpilco.learners.rundir import RunDirectory
 from simpilco.systems import get_system
@@ -150,7 +150,7 @@ def main() -> None:
             control_dim=system.control_dim,
             u_max=float(system.u_max),
             angle_indices=tuple(system.angle_indices),
-            n_centres=config.n_centres or default_centres(system, config.learner),
+            n_centres=run_centres(run, system),
         )
         _, unravel = ravel_pytree(policy.init_params(0, system.init_mean, system.init_cov))
         saturating = SaturatingCost.from_spec(system.cost)

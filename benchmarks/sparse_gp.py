@@ -60,7 +60,7 @@ from simpilco.engine import (
 )
 from simpilco.learners import RunDirectory
 from simpilco.learners.frame import ModelFrame
-from simpilco.learners.loop import default_centres
+from simpilco.learners.loop import run_centres
 from simpilco.systems import System, get_system
 
 
@@ -122,7 +122,7 @@ def main() -> None:
         if run.config.learner != "pilco":
             parser.error(f"--run takes a pilco run; {args.run} is {run.config.learner}")
         system = get_system(run.config.system, **run.config.system_overrides)
-        n_centres = run.config.n_centres or default_centres(system, "pilco")
+        n_centres = run_centres(run, system)
     angles = tuple(system.angle_indices)
     policy = RBFPolicy(
         system.state_dim, system.control_dim, float(system.u_max), angles, n_centres=n_centres

@@ -23,8 +23,8 @@ from tiny_budgets import BUDGET_ARGS, TINY
 from simpilco.cli import main
 from simpilco.errors import ConfigError
 from simpilco.learners import LearnerConfig, RunDirectory, learn, resume
-from simpilco.learners.loop import gp_padding
-from simpilco.systems import System
+from simpilco.learners.loop import gp_padding, run_centres
+from simpilco.systems import System, get_system
 
 TINY_CLI = ["--set", "duration=1.0", *BUDGET_ARGS]
 
@@ -180,6 +180,38 @@ def test_difference_with_reference_inputs_trains_on_them(tmp_path, monkeypatch):
     assert RunDirectory.open(out).config.reference_inputs is True
     with pytest.raises(ConfigError, match="reference_inputs applies to the difference learner"):
         LearnerConfig(learner="residual", reference_inputs=True)
+
+
+def test_a_new_run_records_the_defaults_it_resolved(tmp_path):
+    """``n_centres = 0`` and ``policy_iterations = 0`` mean "the default";
+    config.json holds the numbers, so a later change of defaults cannot
+    change what a resumed run is."""
+    tiny = {**TINY, "n_centres": 0, "policy_iterations": 0}
+    result = learn("pendulum", "pilco", 1, tmp_path / "run", max_rollouts=2, **tiny)
+    config = RunDirectory.open(result.run_dir).config
+    assert (config.n_centres, config.policy_iterations) == (20, 100)
+
+
+def test_resume_of_a_run_made_before_the_defaults_were_recorded_keeps_its_policy_size(tmp_path):
+    """An older run's config.json says ``n_centres = 0``: its policy size is
+    read from the policies it saved (4 centres here), not from today's default."""
+    out = tmp_path / "run"
+    learn("pendulum", "pilco", 2, out, max_rollouts=2, **TINY)
+    path = out / "config.json"
+    document = json.loads(path.read_text())
+    document["learner"]["n_centres"] = 0
+    path.write_text(json.dumps(document))
+    resume(out, quiet=True, max_rollouts=3)
+    with np.load(out / "policies" / "policy_002.npz") as saved:
+        assert saved["centres"].shape[0] == 4
+    # a difference run with only its initial rollout: the size comes from reference.npz
+    out = tmp_path / "difference"
+    learn("cartpole", "difference", 2, out, max_rollouts=1, **TINY)
+    path = out / "config.json"
+    document = json.loads(path.read_text())
+    document["learner"]["n_centres"] = 0
+    path.write_text(json.dumps(document))
+    assert run_centres(RunDirectory.open(out), get_system("cartpole")) == 4
 
 
 # The CLI in a child process whose policy optimisation sleeps 0.5 s per evaluation

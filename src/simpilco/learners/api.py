@@ -12,7 +12,7 @@ from typing import Any
 
 from simpilco.learners.cache import enable_compilation_cache
 from simpilco.learners.config import LearnerConfig
-from simpilco.learners.loop import LearningResult, run_learning
+from simpilco.learners.loop import LearningResult, resolve_defaults, run_learning
 from simpilco.learners.progress import Reporter
 from simpilco.learners.rundir import RunDirectory, RunDirectoryError, to_json
 from simpilco.systems import System, get_system
@@ -94,6 +94,7 @@ def learn(
         **options,
     )
     plant = get_system(config.system, **config.system_overrides)
+    config = resolve_defaults(config, plant)
     if out is None:
         stamp = time.strftime("%Y%m%d-%H%M%S")
         out = Path("runs") / f"{learner}-{system.replace('/', '-')}-seed{seed}-{stamp}"

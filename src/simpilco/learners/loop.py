@@ -25,6 +25,7 @@ one would.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import warnings
 from dataclasses import dataclass
@@ -63,6 +64,8 @@ __all__ = [
     "summarise",
     "default_centres",
     "default_policy_iterations",
+    "resolve_defaults",
+    "run_centres",
     "gp_padding",
 ]
 
@@ -102,6 +105,34 @@ def default_policy_iterations(system: System) -> int:
     """L-BFGS iterations per policy optimisation: PILCO's 150 line searches
     for a cart-pole (``settings_cp.m``, ``opt.length``), 100 otherwise."""
     return 150 if system.state_dim == 4 else 100
+
+
+def resolve_defaults(config: LearnerConfig, system: System) -> LearnerConfig:
+    """``config`` with the 0-means-default fields (``n_centres``,
+    ``policy_iterations``) replaced by the values they stand for, so that a
+    run directory records what ran even if the defaults change later."""
+    return dataclasses.replace(
+        config,
+        n_centres=config.n_centres or default_centres(system, config.learner),
+        policy_iterations=config.policy_iterations or default_policy_iterations(system),
+    )
+
+
+def run_centres(run: RunDirectory, system: System) -> int:
+    """RBF centres of a run's policy: its configuration's; for a run made
+    before they were written down (``n_centres = 0``), those of the policies
+    it saved; else the current default."""
+    config = run.config
+    if config.n_centres:
+        return config.n_centres
+    for file in sorted(run.path.glob("policies/policy_*.npz")):
+        return int(run.load_arrays(file.relative_to(run.path).as_posix())["centres"].shape[0])
+    stored = run.load_arrays("reference.npz")
+    if stored is not None:  # flat RBF parameters: N (P + F) + F P numbers
+        P = system.state_dim + len(system.angle_indices)
+        F = system.control_dim
+        return (stored["theta"].size - F * P) // (P + F)
+    return default_centres(system, config.learner)
 
 
 def gp_padding(n: int, horizon: int) -> int:
@@ -159,7 +190,7 @@ class _Learner:
         self.system = system
         self.reporter = reporter
         self.angles = tuple(system.angle_indices)
-        n_centres = self.config.n_centres or default_centres(system, self.config.learner)
+        n_centres = run_centres(run, system)
         self.policy = RBFPolicy(
             state_dim=system.state_dim,
             control_dim=system.control_dim,
