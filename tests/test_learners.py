@@ -192,25 +192,26 @@ def test_a_new_run_records_the_defaults_it_resolved(tmp_path):
     assert (config.n_centres, config.policy_iterations) == (20, 100)
 
 
+def _as_if_made_before_n_centres_was_recorded(run_dir: Path) -> None:
+    path = run_dir / "config.json"
+    document = json.loads(path.read_text())
+    document["learner"]["n_centres"] = 0
+    path.write_text(json.dumps(document))
+
+
 def test_resume_of_a_run_made_before_the_defaults_were_recorded_keeps_its_policy_size(tmp_path):
     """An older run's config.json says ``n_centres = 0``: its policy size is
     read from the policies it saved (4 centres here), not from today's default."""
     out = tmp_path / "run"
     learn("pendulum", "pilco", 2, out, max_rollouts=2, **TINY)
-    path = out / "config.json"
-    document = json.loads(path.read_text())
-    document["learner"]["n_centres"] = 0
-    path.write_text(json.dumps(document))
+    _as_if_made_before_n_centres_was_recorded(out)
     resume(out, quiet=True, max_rollouts=3)
     with np.load(out / "policies" / "policy_002.npz") as saved:
         assert saved["centres"].shape[0] == 4
     # a difference run with only its initial rollout: the size comes from reference.npz
     out = tmp_path / "difference"
     learn("cartpole", "difference", 2, out, max_rollouts=1, **TINY)
-    path = out / "config.json"
-    document = json.loads(path.read_text())
-    document["learner"]["n_centres"] = 0
-    path.write_text(json.dumps(document))
+    _as_if_made_before_n_centres_was_recorded(out)
     assert run_centres(RunDirectory.open(out), get_system("cartpole")) == 4
 
 
