@@ -53,6 +53,7 @@ __all__ = [
     "training_objective",
     "optimise_hyperparameters",
     "posterior",
+    "posterior_from_weights",
     "fit_gp",
     "predict",
     "output_pairs",
@@ -336,11 +337,20 @@ def _posterior_from_cholesky(data: GPData, hyper: GPHyperparameters, chol: jnp.n
         return inv_k, beta
 
     inv_k, beta = jax.vmap(one, in_axes=(0, 1))(chol, data.targets)
+    return posterior_from_weights(data.inputs, beta, inv_k, hyper)
+
+
+def posterior_from_weights(
+    inputs: jnp.ndarray, beta: jnp.ndarray, inv_k: jnp.ndarray, hyper: GPHyperparameters
+) -> GPPosterior:
+    """A :class:`GPPosterior` from its weights ``beta`` and the matrix ``inv_k``
+    (exact: ``(K + sigma^2 I)^{-1}``; FITC: ``K_mm^{-1} - Q^{-1}``), with the pair weights
+    ``beta_a beta_b^T - [a = b] inv_k_a`` of the predictive covariance."""
     pa, pb = output_pairs(beta.shape[0])
     same = jnp.asarray(pa == pb, dtype=beta.dtype)[:, None, None]
     pair_weights = beta[pa][:, :, None] * beta[pb][:, None, :] - same * inv_k[pa]
     return GPPosterior(
-        data.inputs, beta, inv_k, pair_weights, hyper.log_lengthscales, hyper.log_signal_std
+        inputs, beta, inv_k, pair_weights, hyper.log_lengthscales, hyper.log_signal_std
     )
 
 

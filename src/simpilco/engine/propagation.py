@@ -140,43 +140,43 @@ def state_control_moments(policy, prepared, mean, cov, ref_x, ref_u):
     return q_mean, q_cov, u
 
 
-def gp_at_features(gp: GPPosterior, angles, q_mean, q_cov) -> tuple[MomentMatch, jnp.ndarray]:
+def gp_at_features(
+    gp: GPPosterior, angles, q_mean, q_cov, known=None
+) -> tuple[MomentMatch, jnp.ndarray]:
     """Step 3: the GP's moments at the features of ``q ~ N(q_mean, q_cov)``.
+
+    ``known``: further GP inputs with no uncertainty (the reference state's
+    features of the ``reference_inputs`` model), appended after the features.
 
     Returns:
         ``(h, V_q)``: the GP output's :class:`MomentMatch` (coefficient with
-        respect to the features) and the features' coefficient ``V_q`` with
-        respect to ``q``, so that ``Cov[q, h] ~= q_cov V_q h.input_output``
+        respect to the features of ``q``) and the features' coefficient
+        ``V_q`` with respect to ``q``, so that
+        ``Cov[q, h] ~= q_cov V_q h.input_output``
         (:func:`~simpilco.engine.gaussian.chain`).
     """
     gp_in = feature_moments(q_mean, symmetrise(q_cov), angles)
-    return gp_moments(gp, gp_in.mean, gp_in.cov), gp_in.input_output
+    if known is None:
+        return gp_moments(gp, gp_in.mean, gp_in.cov), gp_in.input_output
+    n_q, n = gp_in.mean.shape[0], gp_in.mean.shape[0] + known.shape[0]
+    cov = jnp.zeros((n, n), dtype=gp_in.cov.dtype).at[:n_q, :n_q].set(gp_in.cov)
+    h = gp_moments(gp, jnp.concatenate([gp_in.mean, known]), cov)
+    return h._replace(input_output=h.input_output[:n_q]), gp_in.input_output
 
 
-def _step(policy, angles, prepared, gp: GPPosterior, mean, cov, ref_x, ref_u):
+def _step(policy, angles, prepared, gp: GPPosterior, mean, cov, ref_x, ref_u, see_reference=False):
     D = mean.shape[0]
     q_mean, q_cov, u = state_control_moments(policy, prepared, mean, cov, ref_x, ref_u)
-    delta, features_io = gp_at_features(gp, angles, q_mean, q_cov)
+    known = features(ref_x, angles) if see_reference else None
+    delta, features_io = gp_at_features(gp, angles, q_mean, q_cov, known)
     cross_sd = (q_cov @ features_io @ delta.input_output)[:D]
     new_mean = mean + delta.mean
     new_cov = symmetrise(cov + delta.cov + cross_sd + cross_sd.T)
     return new_mean, new_cov, u
 
 
-def _step_seeing_reference(policy, angles, prepared, gp: GPPosterior, mean, cov, ref_x, ref_u):
-    """:func:`_step` with the reference state's features appended to the GP input."""
-    D = mean.shape[0]
-    q_mean, q_cov, u = state_control_moments(policy, prepared, mean, cov, ref_x, ref_u)
-    q_in = feature_moments(q_mean, symmetrise(q_cov), angles)
-    ref_in = features(ref_x, angles)
-    n_q, n_ref = q_in.mean.shape[0], ref_in.shape[0]
-    in_mean = jnp.concatenate([q_in.mean, ref_in])
-    in_cov = jnp.zeros((n_q + n_ref, n_q + n_ref), dtype=mean.dtype).at[:n_q, :n_q].set(q_in.cov)
-    delta = gp_moments(gp, in_mean, in_cov)
-    cross_sd = (q_cov @ q_in.input_output @ delta.input_output[:n_q])[:D]
-    new_mean = mean + delta.mean
-    new_cov = symmetrise(cov + delta.cov + cross_sd + cross_sd.T)
-    return new_mean, new_cov, u
+_step_seeing_reference = partial(_step, see_reference=True)
+"""The ``reference_inputs`` step: the reference state's features appended to the GP input."""
 
 
 _RESIDUAL_BUDGET_BYTES = 256 * 2**20

@@ -29,10 +29,13 @@ are fitted to) is, by the matrix inversion and determinant lemmas,
 
 with ``K_mm = L L^T``, ``V = L^{-1} K_mn``, ``B = I + V Lambda^{-1} V^T =
 L_B L_B^T`` and ``c = L_B^{-1} V Lambda^{-1} y``. As in PILCO's
-``train.m``, the hyperparameters are those of the full GP and only the
-inducing inputs are optimised, starting from a random subset of the
-training inputs (or from the previous inducing inputs). When ``Z`` is the
-whole training set, FITC is the exact GP.
+``train.m``, the hyperparameters are those of the full GP.
+:func:`fit_inducing_inputs` then optimises the inducing inputs on this
+likelihood from a random subset of the training inputs, as ``train.m``
+does; the learners instead take :func:`select_inducing_inputs`, a
+farthest-point spread over the data, because the fitted ones made a
+cart-pole's predicted cost worse (``docs/notes/sparse-gp.md``). When ``Z``
+is the whole training set, FITC is the exact GP.
 
 Padded points (mask 0) get zero weight in ``Lambda^{-1}``.
 """
@@ -52,7 +55,7 @@ from simpilco.engine.gp import (
     GPPosterior,
     kernel_matrix,
     noise_variance,
-    output_pairs,
+    posterior_from_weights,
 )
 
 __all__ = [
@@ -146,22 +149,22 @@ def fitc_posterior(data: GPData, hyper: GPHyperparameters, inducing: jnp.ndarray
     beta, inv_k = jax.vmap(one, in_axes=(1, 0, 0, 0))(
         data.targets, hyper.log_lengthscales, hyper.log_signal_std, noise_variance(hyper)
     )
-    pa, pb = output_pairs(beta.shape[0])
-    same = jnp.asarray(pa == pb, dtype=beta.dtype)[:, None, None]
-    pair_weights = beta[pa][:, :, None] * beta[pb][:, None, :] - same * inv_k[pa]
-    return GPPosterior(
-        inducing, beta, inv_k, pair_weights, hyper.log_lengthscales, hyper.log_signal_std
-    )
+    return posterior_from_weights(inducing, beta, inv_k, hyper)
 
 
-def initial_inducing_inputs(inputs, n_inducing: int, seed: int) -> jnp.ndarray:
-    """A random subset of ``n_inducing`` distinct training inputs (PILCO's start)."""
+def _check_size(inputs, n_inducing: int) -> np.ndarray:
     inputs = np.asarray(inputs, dtype=np.float64)
     if not 0 < n_inducing <= len(inputs):
         raise ValueError(
             f"n_inducing must be between 1 and the number of inputs ({len(inputs)}), "
             f"got {n_inducing}"
         )
+    return inputs
+
+
+def initial_inducing_inputs(inputs, n_inducing: int, seed: int) -> jnp.ndarray:
+    """A random subset of ``n_inducing`` distinct training inputs (PILCO's start)."""
+    inputs = _check_size(inputs, n_inducing)
     rows = np.random.default_rng(seed).choice(len(inputs), size=n_inducing, replace=False)
     return jnp.asarray(inputs[np.sort(rows)])
 
@@ -175,12 +178,8 @@ def select_inducing_inputs(inputs, n_inducing: int, hyper: GPHyperparameters) ->
     the data visit, however sparsely (the few points of a first swing-up),
     gets an inducing input. Deterministic; ``O(n M)``.
     """
-    inputs = np.asarray(inputs, dtype=np.float64)
+    inputs = _check_size(inputs, n_inducing)
     n = len(inputs)
-    if not 0 < n_inducing <= n:
-        raise ValueError(
-            f"n_inducing must be between 1 and the number of inputs ({n}), got {n_inducing}"
-        )
     scaled = inputs / np.exp(np.asarray(hyper.log_lengthscales).mean(0))
     chosen = [n - 1]
     distance = ((scaled - scaled[-1]) ** 2).sum(1)
