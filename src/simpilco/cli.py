@@ -176,7 +176,7 @@ def _run_simulate(args: argparse.Namespace) -> int:
 
 
 def _configure_learn(p: argparse.ArgumentParser) -> None:
-    from simpilco.learners.config import LEARNERS, RESIDUAL_METHODS, LearnerConfig
+    from simpilco.learners.config import CORRECTIONS, LEARNERS, RESIDUAL_METHODS, LearnerConfig
 
     defaults = LearnerConfig()
     _add_system_args(p)
@@ -243,6 +243,19 @@ def _configure_learn(p: argparse.ArgumentParser) -> None:
         "linearisation or the unscented transform (default %(default)s)",
     )
     p.add_argument(
+        "--correction",
+        choices=CORRECTIONS,
+        default=defaults.correction,
+        help="residual: fit a force on the actuated coordinates before the GP (force) or "
+        "not (none) (default %(default)s)",
+    )
+    p.add_argument(
+        "--no-replan",
+        dest="replan",
+        action="store_false",
+        help="residual: do not rerun CMA-ES on the corrected model each iteration",
+    )
+    p.add_argument(
         "--reference-inputs",
         action="store_true",
         help="difference: the GP also sees the reference state x^A_t (beyond the thesis)",
@@ -306,6 +319,8 @@ def _run_learn(args: argparse.Namespace) -> int:
             "cma_anchor",
             "residual_moments",
             "reference_inputs",
+            "correction",
+            "replan",
         )
     }
     try:

@@ -8,6 +8,7 @@ from typing import Any
 
 from simpilco.engine.residual import METHODS as RESIDUAL_METHODS
 from simpilco.errors import ConfigError
+from simpilco.learners.correction import CORRECTIONS
 
 __all__ = ["LEARNERS", "LearnerConfig"]
 
@@ -63,6 +64,13 @@ class LearnerConfig:
         residual_moments: ``residual``: how the state distribution is pushed
             through the simplified model, ``"linearise"`` (about the mean) or
             ``"unscented"`` (:mod:`simpilco.engine.residual`).
+        correction: ``residual``: ``"force"`` fits a force on the actuated
+            coordinates to the real data before the GP is trained
+            (:mod:`simpilco.learners.correction`); ``"none"`` trains the GP
+            on the simplified model's own errors.
+        replan: ``residual``: every iteration also runs the CMA-ES search on
+            the corrected model and keeps whichever policy, that one or the
+            previous one after L-BFGS, has the lower predicted ``J``.
         plots: write figures after each iteration.
     """
 
@@ -86,6 +94,8 @@ class LearnerConfig:
     cma_refine_iterations: int = 200
     residual_moments: str = "linearise"
     reference_inputs: bool = False
+    correction: str = "force"
+    replan: bool = True
     plots: bool = True
 
     def __post_init__(self) -> None:
@@ -120,8 +130,13 @@ class LearnerConfig:
             raise ConfigError(
                 f"reference_inputs applies to the difference learner only, not {self.learner}"
             )
-        if not isinstance(self.cma_anchor, bool):
-            raise ConfigError(f"cma_anchor must be true or false, got {self.cma_anchor!r}")
+        if self.correction not in CORRECTIONS:
+            raise ConfigError(
+                f"correction must be one of {', '.join(CORRECTIONS)}, got {self.correction!r}"
+            )
+        for name in ("replan", "cma_anchor"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"{name} must be true or false, got {getattr(self, name)!r}")
         if not self.cma_sigma > 0:
             raise ConfigError(f"cma_sigma must be > 0, got {self.cma_sigma!r}")
         if self.learner == "pilco" and self.initial_rollouts >= self.max_rollouts:
@@ -136,12 +151,21 @@ class LearnerConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> LearnerConfig:
-        """Inverse of :meth:`to_dict`; unknown keys are an error."""
+        """Inverse of :meth:`to_dict`; unknown keys are an error.
+
+        A field missing from ``data`` that :data:`ADDED_LATER` names takes the
+        value that reproduces runs made before it existed.
+        """
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
             raise ConfigError(f"unknown learner configuration field(s): {', '.join(unknown)}")
-        return cls(**data)
+        return cls(**{**ADDED_LATER, **data})
+
+
+ADDED_LATER: dict[str, Any] = {"correction": "none", "replan": False}
+"""Fields added after the first runs, with the value that means "as before"
+(an older ``config.json`` without them resumes as it was made)."""
 
 
 def _at_least(config: LearnerConfig, name: str, low: int) -> None:

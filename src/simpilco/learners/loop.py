@@ -50,6 +50,7 @@ from simpilco.engine import (
     select_inducing_inputs,
 )
 from simpilco.learners.config import LearnerConfig
+from simpilco.learners.correction import CorrectedSystem, fit_correction
 from simpilco.learners.frame import ModelFrame
 from simpilco.learners.initial_policy import anchored_cma, plain_cma, refine_under_propagation
 from simpilco.learners.optimisers import lbfgs
@@ -244,8 +245,14 @@ class _Learner:
         usable = [(r.states, r.controls) for r in records if not r.failed]
         if not usable:
             raise RuntimeError("every recorded rollout failed; nothing to train the GP on")
+        self.reporter.begin(f"rollout {index}: model learning")
+        correction, model_system = None, self.system
+        if self.config.learner == "residual" and self.config.correction == "force":
+            correction = fit_correction(self.system, usable)
+            model_system = CorrectedSystem(self.system, correction.weights)
+            frame = ResidualFrame.for_system(model_system, self.config.residual_moments)
         inputs, targets = frame.training_data(usable, self.angles)
-        self.reporter.begin(f"rollout {index}: GP training on {len(inputs)} points")
+        self.reporter.update(f"GP training on {len(inputs)} points")
         # The first fit tries PILCO's default start and gp_restarts random
         # ones; later fits start from the previous optimum and the default.
         pad_to = gp_padding(len(inputs), self.system.horizon)
@@ -271,31 +278,31 @@ class _Learner:
         gp_seconds = self.reporter.end()
 
         self.reporter.begin(f"rollout {index}: policy optimisation")
-        flat0, _ = ravel_pytree(params)
-
-        best = {}
-
-        def value_and_grad(flat):
-            (J, prediction), g = frame.return_grad_and_prediction(
-                self.policy, self._unravel(jnp.asarray(flat)), dynamics, self.cost, self.angles
-            )
-            J = float(J)
-            if np.isfinite(J) and J < best.get("J", np.inf):
-                best.update(J=J, flat=np.asarray(flat), prediction=prediction)
-            return J, np.asarray(ravel_pytree(g)[0])
-
-        opt = lbfgs(
-            value_and_grad,
-            np.asarray(flat0),
-            max_iterations=self.config.policy_iterations or default_policy_iterations(self.system),
-            restarts=self.config.policy_restarts,
-            seed=_seed(self.config.seed, index, "lbfgs"),
-            callback=lambda it, J: self.reporter.update(f"iteration {it}, J = {J:.3f}"),
-        )
-        # The lowest J evaluated (L-BFGS's own result, or a trial point of its
-        # line search that was lower still) is the policy that is run.
-        if "flat" not in best:
-            raise RuntimeError("policy optimisation found no finite expected return")
+        best, opt = self._optimise(frame, dynamics, params, index)
+        replan = {}
+        if correction is not None and self.config.replan:
+            # A new search on the corrected model: after the first rollout it
+            # swung up the band cart-pole where L-BFGS from the previous
+            # policy stayed at J = 36 of 40 (docs/notes/residual-correction.md).
+            # As for the first policy, the CMA-ES result is first refined under
+            # the propagation of the corrected model alone: L-BFGS on the model
+            # with the GP, started from the raw CMA-ES policy, stayed at J = 32.
+            self.reporter.update("CMA-ES on the corrected model")
+            found = self._cma_search(model_system, index)
+            if self.config.cma_refine_iterations > 0:
+                found = self._refine(model_system, found, index).policy
+            self.reporter.update("L-BFGS from the CMA-ES policy")
+            searched, _ = self._optimise(frame, dynamics, self._unravel(found.theta), index)
+            replan = {
+                "J_warm": best["J"],
+                "J_replan": searched["J"],
+                "cma_cost": found.cost,
+                "cma_generations": found.generations,
+                "cma_seconds": found.seconds,
+                "chosen": "replan" if searched["J"] < best["J"] else "warm",
+            }
+            if searched["J"] < best["J"]:
+                best = searched
         params = self._unravel(jnp.asarray(best["flat"]))
         prediction = best["prediction"]
         policy_seconds = self.reporter.end()
@@ -310,6 +317,7 @@ class _Learner:
                 "predicted_J": np.asarray(best["J"]),
                 **{"gp_" + k: np.asarray(v) for k, v in gp.hyperparameters._asdict().items()},
                 **({} if inducing is None else {"gp_inducing": np.asarray(inducing)}),
+                **({} if correction is None else {"correction_weights": correction.weights}),
             },
         )
         record = self._rollout(index, "policy", params, policy_file)
@@ -329,6 +337,10 @@ class _Learner:
             "seconds_gp": gp_seconds,
             "seconds_policy": policy_seconds,
         }
+        if correction is not None:
+            extra["correction"] = correction._asdict()
+        if replan:
+            extra["replan"] = replan
         if inducing is not None:
             extra["sparse_gp"] = {
                 "inducing_inputs": n_inducing,
@@ -337,6 +349,12 @@ class _Learner:
                 ),
             }
         line = self._metrics_line(record, started, extra)
+        if replan:
+            self.reporter.log(
+                f"rollout {index}: CMA-ES on the corrected model then L-BFGS: J = "
+                f"{replan['J_replan']:.2f}; L-BFGS from the previous policy: J = "
+                f"{replan['J_warm']:.2f}; ran the {replan['chosen']} one"
+            )
         self.reporter.log(
             f"rollout {index}: predicted J = {best['J']:.2f}, realised cost = "
             f"{line['realised_cost']:.2f}, success = {line['success']} "
@@ -345,6 +363,36 @@ class _Learner:
         return params, record, line
 
     # ---- pieces -----------------------------------------------------------------------
+    def _optimise(self, frame, dynamics, params, index: int) -> tuple[dict, Any]:
+        """L-BFGS on ``J`` from ``params``: the lowest ``J`` evaluated, its point and prediction.
+
+        That is L-BFGS's own result, or a trial point of its line search
+        that was lower still.
+        """
+        best = {}
+
+        def value_and_grad(flat):
+            (J, prediction), g = frame.return_grad_and_prediction(
+                self.policy, self._unravel(jnp.asarray(flat)), dynamics, self.cost, self.angles
+            )
+            J = float(J)
+            if np.isfinite(J) and J < best.get("J", np.inf):
+                best.update(J=J, flat=np.asarray(flat), prediction=prediction)
+            return J, np.asarray(ravel_pytree(g)[0])
+
+        flat0, _ = ravel_pytree(params)
+        opt = lbfgs(
+            value_and_grad,
+            np.asarray(flat0),
+            max_iterations=self.config.policy_iterations or default_policy_iterations(self.system),
+            restarts=self.config.policy_restarts,
+            seed=_seed(self.config.seed, index, "lbfgs"),
+            callback=lambda it, J: self.reporter.update(f"iteration {it}, J = {J:.3f}"),
+        )
+        if "flat" not in best:
+            raise RuntimeError("policy optimisation found no finite expected return")
+        return best, opt
+
     def _frame_and_initial_policy(self) -> tuple[ModelFrame | ResidualFrame, RBFParams]:
         system = self.system
         if self.config.learner == "pilco":
@@ -369,25 +417,42 @@ class _Learner:
             )
         return frame, self._unravel(jnp.asarray(stored["theta"]))
 
-    def _cma_initial_policy(self) -> dict[str, np.ndarray]:
-        """CMA-ES on the simplified model (sec. 3.3.1), anchored when the system has a goal."""
-        config, system = self.config, self.system
+    def _cma_search(self, system, index: int):
+        """CMA-ES (sec. 3.3.1) on ``system``'s simplified model, anchored when it has a goal."""
+        config = self.config
         options = dict(
-            seed=_seed(config.seed, 0, "cma"),
+            seed=_seed(config.seed, index, "cma"),
             sigma=config.cma_sigma,
             popsize=config.cma_popsize,
             generations=config.cma_generations,
             callback=lambda g, f: self.reporter.update(f"generation {g}, best cost {f:.3f}"),
         )
+        if config.cma_anchor and getattr(system, "goal_state", None) is not None:
+            return anchored_cma(system, self.policy, **options)
+        seed = _seed(config.seed, 0, "policy-init")
+        start = self.policy.init_params(seed, system.init_mean, system.init_cov)
+        return plain_cma(system, self.policy, start, **options)
+
+    def _refine(self, system, found, index: int):
+        """:func:`refine_under_propagation` of a CMA-ES result on ``system``'s simplified model."""
+        config = self.config
+        return refine_under_propagation(
+            system,
+            self.policy,
+            found,
+            iterations=config.cma_refine_iterations,
+            method=config.residual_moments if config.learner == "residual" else "linearise",
+            seed=_seed(config.seed, index, "refine"),
+            callback=lambda it, J: self.reporter.update(f"iteration {it}, J = {J:.3f}"),
+        )
+
+    def _cma_initial_policy(self) -> dict[str, np.ndarray]:
+        """The first policy: :meth:`_cma_search` on the simplified model, then refined."""
+        config, system = self.config, self.system
         anchored = config.cma_anchor and getattr(system, "goal_state", None) is not None
         kind = "anchored" if anchored else "plain"
         self.reporter.begin(f"CMA-ES on the simplified model ({kind})")
-        if anchored:
-            found = anchored_cma(system, self.policy, **options)
-        else:
-            seed = _seed(config.seed, 0, "policy-init")
-            start = self.policy.init_params(seed, system.init_mean, system.init_cov)
-            found = plain_cma(system, self.policy, start, **options)
+        found = self._cma_search(system, 0)
         self.reporter.end()
         self.reporter.log(
             f"CMA-ES: simplified-model cost {found.cost:.2f} after {found.generations} "
@@ -396,15 +461,7 @@ class _Learner:
         refinement = {}
         if config.cma_refine_iterations > 0:
             self.reporter.begin("refining the CMA-ES policy under the propagation")
-            refined = refine_under_propagation(
-                system,
-                self.policy,
-                found,
-                iterations=config.cma_refine_iterations,
-                method=config.residual_moments if config.learner == "residual" else "linearise",
-                seed=_seed(config.seed, 0, "refine"),
-                callback=lambda it, J: self.reporter.update(f"iteration {it}, J = {J:.3f}"),
-            )
+            refined = self._refine(system, found, 0)
             self.reporter.end()
             self.reporter.log(
                 f"refinement: expected simplified-model cost {refined.J_before:.2f} -> "

@@ -439,6 +439,17 @@ class UserSystem:
         u = jnp.clip(jnp.reshape(jnp.asarray(u, dtype=x.dtype), (-1,)), -self.u_max, self.u_max)
         return jnp.asarray(self.step(x, u), dtype=x.dtype)
 
+    def simplified_step_forced(self, x: jax.Array, u: jax.Array, force: jax.Array) -> jax.Array:
+        """``Phi(x, clip(u, ±u_max) + force)``: the force (F,) added to the clipped control."""
+        x = jnp.asarray(x, dtype=float)
+        u = jnp.clip(jnp.reshape(jnp.asarray(u, dtype=x.dtype), (-1,)), -self.u_max, self.u_max)
+        if self.derivative is not None:
+            deriv = self.derivative
+            return rk4_hold_step(
+                lambda xi, ui, _p: deriv(xi, ui), x, u + force, {}, self.dt, jnp.inf, self.substeps
+            )
+        return jnp.asarray(self.step(x, u + force), dtype=x.dtype)
+
     def simplified_trajectory(self, x0: jax.Array, controls: jax.Array) -> jax.Array:
         """States (H+1, D) of the simplified model from ``x0`` under ``controls`` (H, F)."""
 

@@ -201,6 +201,25 @@ class System:
             self.config.substeps,
         )
 
+    def simplified_step_forced(self, x: jax.Array, u: jax.Array, force: jax.Array) -> jax.Array:
+        """:meth:`simplified_step` with ``force`` (F,) added where the control acts.
+
+        ``x' = Phi(x, clip(u, ±u_max) + force)``: the control is clipped,
+        the force is not (a band can pull harder than the motor). The channel
+        of the residual learner's fitted correction
+        (:mod:`simpilco.learners.correction`).
+        """
+        u = jnp.clip(jnp.reshape(jnp.asarray(u, dtype=float), (-1,)), -self.u_max, self.u_max)
+        return rk4_hold_step(
+            self.physics.derivative,
+            x,
+            u + force,
+            self.physics.params(self.simplified_config),
+            self.dt,
+            jnp.inf,
+            self.config.substeps,
+        )
+
     def simplified_trajectory(self, x0: jax.Array, controls: jax.Array) -> jax.Array:
         """States (H+1, D) of the simplified model from ``x0`` under ``controls`` (H, F)."""
 

@@ -1,0 +1,151 @@
+"""A fitted force that corrects the simplified model where the control acts (``residual``).
+
+Much of what a simplified model of a robot gets wrong is a force on the
+coordinates the motors drive: a band or a spring pulling the cart,
+friction left out, a wrong actuator gain. In control terms, a *matched*
+disturbance. The ``residual`` learner fits such a force to the real
+transitions before it trains its GP, so the GP is left with what the force
+cannot explain (on ``cartpole-band/k25``, after one rollout, the residual
+spread falls 4-18 fold, below).
+
+The force is linear in the GP's input features plus a constant,
+
+.. math::  d_W(x, u) = W^T b(x, u), \\qquad
+           b(x, u) = [\\phi(x, u), 1], \\qquad W \\in \\mathbb R^{p \\times F},
+
+``phi`` the :func:`~simpilco.engine.propagation.dynamics_features`
+(angles as sine and cosine, so ``b`` is bounded in them). It is added to
+the clipped control of the simplified model's step ``Phi``
+(:meth:`~simpilco.systems.System.simplified_step_forced`; the force
+itself is not clipped, a band can pull harder than the motor):
+
+.. math::  f_W(x, u) = \\Phi\\big(x, \\bar u + d_W(x, \\bar u)\\big), \\qquad
+           \\bar u = \\mathrm{clip}(u, \\pm u_{max}).
+
+``W`` minimises the scaled one-step error over every real transition,
+with a small ridge term for features that the data do not tell apart,
+
+.. math::  L(W) = \\sum_t \\sum_i \\Big(\\frac{x_{t+1,i} - f_W(x_t, u_t)_i}{s_i}\\Big)^2
+                 + \\lambda \\lVert W \\rVert^2,
+
+``s_i`` the spread of the uncorrected errors ``x_{t+1,i} - f_0(x_t, u_t)_i``:
+nonlinear least squares from ``W = 0`` (``scipy.optimize.least_squares``,
+Jacobian by JAX). With ``W = 0``, ``f_W`` is the simplified model.
+
+This is a parametric prior in the sense of Chatzilygeroudis & Mouret
+(2018, Black-DROPS with priors), with the parameters a force rather than
+the model's masses and lengths, so it needs nothing of the system but its
+simplified step. Measured on ``cartpole-band/k25`` from the first real
+rollout (40 transitions, seeds 0 and 1): the coefficient of the cart
+position is -23.8 and -24.3 N/m (the band: -25), and the spread of the
+errors falls from (0.042, 0.81, 2.1, 0.11) to (0.012, 0.044, 0.11, 0.015)
+(x, dx, dtheta, theta).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from scipy.optimize import least_squares
+
+from simpilco.engine.propagation import dynamics_features
+from simpilco.systems.integrate import open_loop_trajectory
+
+__all__ = ["CORRECTIONS", "Correction", "CorrectedSystem", "fit_correction"]
+
+CORRECTIONS = ("force", "none")
+"""``residual``'s model corrections: the fitted force of this module, or none."""
+
+RIDGE = 1e-4
+"""``lambda`` of the module docstring."""
+
+_SPREAD_FLOOR = 1e-6
+
+
+class Correction(NamedTuple):
+    """A fitted force and how well it explains the data.
+
+    Attributes:
+        weights: ``(p, F)`` ``W`` of the module docstring.
+        error_std_before: ``(D,)`` spread of ``x_{t+1} - f_0(x_t, u_t)``.
+        error_std_after: ``(D,)`` spread of ``x_{t+1} - f_W(x_t, u_t)``.
+    """
+
+    weights: np.ndarray
+    error_std_before: np.ndarray
+    error_std_after: np.ndarray
+
+
+def _basis(x, u, angles):
+    """``b(x, u) = [phi(x, u), 1]`` for one state ``(D,)`` and control ``(F,)``."""
+    phi = dynamics_features(x[None], u[None], angles)[0]
+    return jnp.concatenate([phi, jnp.ones(1, dtype=phi.dtype)])
+
+
+def corrected_step(system, weights, x, u):
+    """``f_W(x, u)`` of the module docstring (pure JAX)."""
+    x = jnp.asarray(x, dtype=float)
+    u = jnp.clip(jnp.reshape(jnp.asarray(u, dtype=x.dtype), (-1,)), -system.u_max, system.u_max)
+    force = _basis(x, u, tuple(system.angle_indices)) @ weights
+    return system.simplified_step_forced(x, u, force)
+
+
+class CorrectedSystem:
+    """``system`` with its simplified model replaced by ``f_W``.
+
+    Every other attribute is the system's own, so the CMA-ES search and the
+    propagation use it as they use the system
+    (:mod:`simpilco.learners.initial_policy`, :mod:`simpilco.engine.residual`).
+    """
+
+    def __init__(self, system, weights):
+        self._system = system
+        self.weights = jnp.asarray(weights, dtype=float)
+
+    def __getattr__(self, name):
+        return getattr(self._system, name)
+
+    def simplified_step(self, x: jax.Array, u: jax.Array) -> jax.Array:
+        """``f_W(x, u)``: the simplified step with the fitted force."""
+        return corrected_step(self._system, self.weights, x, u)
+
+    def simplified_trajectory(self, x0: jax.Array, controls: jax.Array) -> jax.Array:
+        """States (H+1, D) of ``f_W`` from ``x0`` under ``controls`` (H, F)."""
+        return open_loop_trajectory(self.simplified_step, x0, controls)
+
+
+def fit_correction(
+    system, trajectories: Sequence[tuple[np.ndarray, np.ndarray]], ridge: float = RIDGE
+) -> Correction:
+    """Fit ``W`` to real ``(states (H+1, D), controls (H, F))`` pairs (module docstring)."""
+    angles = tuple(system.angle_indices)
+    x = jnp.asarray(np.concatenate([s[:-1] for s, _ in trajectories]), dtype=float)
+    u = jnp.asarray(np.concatenate([c for _, c in trajectories]), dtype=float)
+    x_next = jnp.asarray(np.concatenate([s[1:] for s, _ in trajectories]), dtype=float)
+    p = int(_basis(x[0], u[0], angles).shape[0])
+    F = u.shape[1]
+
+    def errors(flat):
+        weights = jnp.reshape(flat, (p, F))
+        return x_next - jax.vmap(lambda xi, ui: corrected_step(system, weights, xi, ui))(x, u)
+
+    zero = jnp.zeros(p * F)
+    before = np.asarray(errors(zero))
+    scale = jnp.asarray(np.maximum(before.std(0), _SPREAD_FLOOR))
+
+    def scaled(flat):
+        return jnp.concatenate([(errors(flat) / scale).ravel(), np.sqrt(ridge) * flat])
+
+    value = jax.jit(scaled)
+    jacobian = jax.jit(jax.jacfwd(scaled))
+    solution = least_squares(
+        lambda w: np.asarray(value(jnp.asarray(w))),
+        np.zeros(p * F),
+        jac=lambda w: np.asarray(jacobian(jnp.asarray(w))),
+    )
+    after = np.asarray(errors(jnp.asarray(solution.x)))
+    return Correction(np.reshape(solution.x, (p, F)), before.std(0), after.std(0))

@@ -1,0 +1,110 @@
+"""The ``residual`` learner's fitted force (:mod:`simpilco.learners.correction`):
+the forced step, the fit against the physics it should recover, the loop's records."""
+
+from __future__ import annotations
+
+import json
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from tiny_budgets import TINY
+
+from simpilco.errors import ConfigError
+from simpilco.learners import LearnerConfig, learn
+from simpilco.learners.correction import CorrectedSystem, fit_correction
+from simpilco.systems import get_system
+
+# Basis b(x, u) of the cart-pole: [x_c, dx_c, dtheta, u, sin theta, cos theta, 1].
+CART_POSITION, CART_VELOCITY = 0, 1
+
+
+def _random_rollouts(system, n: int, seed: int):
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(n):
+        r = system.real_rollout(lambda _x: rng.uniform(-system.u_max, system.u_max, 1), seed=k)
+        out.append((r.states, r.controls))
+    return out
+
+
+def test_forced_step_adds_an_unclipped_force_to_the_clipped_control():
+    system = get_system("cartpole-band/k25")
+    x = jnp.array([0.3, -0.2, 1.0, 2.0])
+    np.testing.assert_array_equal(
+        system.simplified_step_forced(x, 3.0, jnp.zeros(1)), system.simplified_step(x, 3.0)
+    )
+    np.testing.assert_allclose(
+        system.simplified_step_forced(x, 3.0, jnp.array([4.0])), system.simplified_step(x, 7.0)
+    )
+    # 20 + 5 exceeds u_max = 10: the control is clipped to 10, the force is not.
+    forced = system.simplified_step_forced(x, 20.0, jnp.array([5.0]))
+    assert not np.allclose(forced, system.simplified_step(x, 15.0))
+    np.testing.assert_allclose(forced, system.simplified_step_forced(x, 10.0, jnp.array([5.0])))
+
+
+def test_fit_recovers_the_band_stiffness_and_explains_the_errors():
+    """The band pulls the cart with -k x_c: the fitted force's cart-position
+    coefficient is -k within 10 %, and the one-step errors of the corrected model
+    are at least 5 times smaller in the cart's velocity and the pole's."""
+    for name, k in (("cartpole-band/k25", 25.0), ("cartpole-band/k50", 50.0)):
+        system = get_system(name)
+        fit = fit_correction(system, _random_rollouts(system, 2, seed=1))
+        assert fit.weights.shape == (7, 1)
+        assert fit.weights[CART_POSITION, 0] == pytest.approx(-k, rel=0.1)
+        assert np.all(fit.error_std_after[1:3] < fit.error_std_before[1:3] / 5.0)
+
+
+def test_fit_on_an_exact_simplified_model_is_close_to_no_force():
+    """``cartpole`` (no band, no model error): the simplified model is the real one
+    up to measurement noise, so the force is small next to a band's (25 N/m at
+    0.5 m: 12.5 N) and the errors barely change."""
+    system = get_system("cartpole")
+    data = _random_rollouts(system, 2, seed=2)
+    fit = fit_correction(system, data)
+    states = np.concatenate([s[:-1] for s, _ in data])
+    controls = np.concatenate([c for _, c in data])
+    corrected = CorrectedSystem(system, fit.weights)
+    forces = np.array(
+        [
+            np.asarray(corrected.simplified_step(x, u)) - np.asarray(system.simplified_step(x, u))
+            for x, u in zip(states[:20], controls[:20], strict=True)
+        ]
+    )
+    assert np.abs(forces).max() < 0.05  # change of the next state: noise-sized (std 0.01)
+    np.testing.assert_allclose(fit.error_std_after, fit.error_std_before, rtol=0.2)
+
+
+def test_corrected_system_with_no_force_is_the_system():
+    system = get_system("cartpole-band/k25")
+    corrected = CorrectedSystem(system, np.zeros((7, 1)))
+    x = jnp.array([0.1, 0.2, -0.3, 3.0])
+    np.testing.assert_allclose(corrected.simplified_step(x, 2.0), system.simplified_step(x, 2.0))
+    controls = jnp.ones((5, 1))
+    np.testing.assert_allclose(
+        corrected.simplified_trajectory(x, controls), system.simplified_trajectory(x, controls)
+    )
+    assert corrected.horizon == system.horizon and corrected.goal_state is system.goal_state
+
+
+def test_residual_iteration_records_the_force_and_the_replanned_search(tmp_path):
+    out = tmp_path / "run"
+    learn("pendulum-spring/k100", "residual", 0, out, max_rollouts=2, **{
+        **TINY, "confirm_rollouts": 1})  # fmt: skip
+    lines = [json.loads(s) for s in (out / "metrics.jsonl").read_text().splitlines()]
+    it = lines[1]
+    assert np.asarray(it["correction"]["weights"]).shape == (5, 1)  # [dtheta, u, sin, cos, 1]
+    assert it["replan"]["chosen"] in ("warm", "replan")
+    assert it["predicted_J"] == min(it["replan"]["J_warm"], it["replan"]["J_replan"])
+    with np.load(out / "policies" / "policy_001.npz") as z:
+        np.testing.assert_allclose(z["correction_weights"], it["correction"]["weights"])
+
+
+def test_correction_options_are_checked_and_older_runs_keep_their_model():
+    with pytest.raises(ConfigError, match="correction must be one of force, none"):
+        LearnerConfig(learner="residual", correction="spring")
+    with pytest.raises(ConfigError, match="replan must be true or false"):
+        LearnerConfig(learner="residual", replan="yes")
+    old = LearnerConfig.from_dict({"learner": "residual"})  # a config.json of session 5
+    assert (old.correction, old.replan) == ("none", False)
+    assert (LearnerConfig().correction, LearnerConfig().replan) == ("force", True)
