@@ -5,7 +5,8 @@ residual model is ``x' = f(x, u) + g(x, u)``; this isolates the part that
 propagates the state distribution through ``f`` (``g = 0``), for the
 policies the learners actually ran. For every policy found in the given
 run directories (the initial policy in ``reference.npz`` and each
-``policies/policy_*.npz``) on the run's own system:
+``policies/policy_*.npz``) on the run's own system (with ``f`` corrected by
+the force the run fitted, where it fitted one):
 
 * ``J_linearise`` and ``J_unscented``: the expected cost
   ``sum_{t=1}^H E[c(x_t)]`` of ``x_{t+1} = f(x_t, pi(x_t))``,
@@ -49,6 +50,7 @@ from jax.flatten_util import ravel_pytree
 import simpilco  # noqa: F401  (float64)
 from simpilco.engine import RBFParams, RBFPolicy, SaturatingCost, cost
 from simpilco.engine.residual import METHODS, predict_trajectory_residual
+from simpilco.learners.correction import CorrectedSystem
 from simpilco.learners.initial_policy import simplified_rollout
 from simpilco.learners.loop import run_centres
 from simpilco.learners.residual import ResidualFrame
@@ -70,14 +72,20 @@ def _run_directories(paths: list[str]) -> list[Path]:
     return found
 
 
-def _policies(run: RunDirectory, unravel) -> list[tuple[str, RBFParams]]:
+def _policies(run: RunDirectory, system, unravel) -> list[tuple[str, RBFParams, object]]:
+    """``(file, policy, model)``: ``model`` the system whose ``f`` the policy was optimised on
+    (the corrected one, :mod:`simpilco.learners.correction`, where the run fitted a force)."""
     out = []
     reference = run.load_arrays("reference.npz")
     if reference is not None:
-        out.append(("reference.npz", unravel(jnp.asarray(reference["theta"]))))
+        out.append(("reference.npz", unravel(jnp.asarray(reference["theta"])), system))
     for file in sorted((run.path / "policies").glob("policy_*.npz")):
         stored = run.load_arrays(f"policies/{file.name}")
-        out.append((file.name, RBFParams(*(jnp.asarray(stored[f]) for f in RBFParams._fields))))
+        params = RBFParams(*(jnp.asarray(stored[f]) for f in RBFParams._fields))
+        model = system
+        if "correction_weights" in stored:
+            model = CorrectedSystem(system, stored["correction_weights"])
+        out.append((file.name, params, model))
     return out
 
 
@@ -154,8 +162,8 @@ def main() -> None:
         )
         _, unravel = ravel_pytree(policy.init_params(0, system.init_mean, system.init_cov))
         saturating = SaturatingCost.from_spec(system.cost)
-        for name, params in _policies(run, unravel):
-            row = _evaluate(system, policy, params, saturating, args.samples, config.seed)
+        for name, params, model in _policies(run, system, unravel):
+            row = _evaluate(model, policy, params, saturating, args.samples, config.seed)
             row.update(run=str(path), policy=name, system=config.system)
             per_run.append(row)
             by_system.setdefault(config.system, []).append(row)
