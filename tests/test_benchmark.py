@@ -453,10 +453,17 @@ def test_report_tables_targets_csv_and_figures(tmp_path):
     assert "| `difference` | 3 | 3/3 (100 %) | 2 [2, 2.5] |" in report
     assert "| `pilco` | 3 | 2/3 (67 %) | 6 [5, no success] |" in report
     # targets: met on k100, missed on k25 and said so
-    assert f"| {k100} | `difference` median wall time < 212 s (thesis) | 102 s | yes |" in report
+    assert (
+        f"| {k100} | `difference` median wall time to success < 212 s (thesis) | 102 s | yes |"
+        in report
+    )
     assert f"| {k25} | `difference` median learning iterations <= 2 (thesis) with >= 80% " in report
     assert "median iterations: no success; 33% success | **MISSED** |" in report
-    assert f"- {k25}: `difference` median wall time < 218 s (thesis); measured 10000 s." in report
+    # two of three runs failed: the median time to success is that of no success
+    assert (
+        f"- {k25}: `difference` median wall time to success < 218 s (thesis); measured no success."
+        in report
+    )
     assert "no pilco runs | not measured |" in report
     assert "- `difference` seed 1: rollout budget spent after 25 rollout(s)" in report
     assert report.rstrip().endswith("Closing note by hand.")

@@ -442,7 +442,10 @@ def _thesis_targets(
     thesis = table.rows["difference"]
     iterations = quantile([r.iterations() for r in ours], 0.5)
     rate = sum(bool(r.summary["success"]) for r in ours) / len(ours)
-    wall = quantile([r.summary["wall_seconds"] for r in ours], 0.5)
+    # A run without success has not learned the task: its time counts as infinite.
+    wall = quantile(
+        [r.summary["wall_seconds"] if r.summary["success"] else math.inf for r in ours], 0.5
+    )
     out = [
         (
             f"`difference` median learning iterations <= {thesis.iterations} (thesis) "
@@ -467,8 +470,8 @@ def _thesis_targets(
         )
     out.append(
         (
-            f"`difference` median wall time < {thesis.seconds:.0f} s (thesis)",
-            f"{wall:.0f} s",
+            f"`difference` median wall time to success < {thesis.seconds:.0f} s (thesis)",
+            _number(wall, " s"),
             bool(wall < thesis.seconds),
         )
     )
