@@ -15,7 +15,12 @@ same loop as ``pilco`` with the GP on difference data
 ``residual`` (beyond the thesis): the same ``pi_initial``, then the same
 loop with the GP on the residuals of the real data against the simplified
 model's one-step prediction, and ``J`` from the simplified model plus that
-GP (:class:`~simpilco.learners.residual.ResidualFrame`).
+GP (:class:`~simpilco.learners.residual.ResidualFrame`). By default each
+iteration first fits a force on the actuated coordinates to the data
+(:mod:`~simpilco.learners.correction`), trains the GP on what the corrected
+model leaves, and searches twice: L-BFGS from the previous policy, and
+CMA-ES on the corrected model (refined, then the same L-BFGS). The policy
+with the lower predicted ``J`` is run.
 
 Every real rollout is written to the run directory before anything else
 happens with it. Each random choice is seeded from ``(seed, rollout
@@ -281,28 +286,7 @@ class _Learner:
         best, opt = self._optimise(frame, dynamics, params, index)
         replan = {}
         if correction is not None and self.config.replan:
-            # A new search on the corrected model: after the first rollout it
-            # swung up the band cart-pole where L-BFGS from the previous
-            # policy stayed at J = 36 of 40 (docs/notes/residual-correction.md).
-            # As for the first policy, the CMA-ES result is first refined under
-            # the propagation of the corrected model alone: L-BFGS on the model
-            # with the GP, started from the raw CMA-ES policy, stayed at J = 32.
-            self.reporter.update("CMA-ES on the corrected model")
-            found = self._cma_search(model_system, index)
-            if self.config.cma_refine_iterations > 0:
-                found = self._refine(model_system, found, index).policy
-            self.reporter.update("L-BFGS from the CMA-ES policy")
-            searched, _ = self._optimise(frame, dynamics, self._unravel(found.theta), index)
-            replan = {
-                "J_warm": best["J"],
-                "J_replan": searched["J"],
-                "cma_cost": found.cost,
-                "cma_generations": found.generations,
-                "cma_seconds": found.seconds,
-                "chosen": "replan" if searched["J"] < best["J"] else "warm",
-            }
-            if searched["J"] < best["J"]:
-                best = searched
+            best, replan = self._replan(frame, dynamics, model_system, index, best)
         params = self._unravel(jnp.asarray(best["flat"]))
         prediction = best["prediction"]
         policy_seconds = self.reporter.end()
@@ -432,6 +416,34 @@ class _Learner:
         seed = _seed(config.seed, 0, "policy-init")
         start = self.policy.init_params(seed, system.init_mean, system.init_cov)
         return plain_cma(system, self.policy, start, **options)
+
+    def _replan(self, frame, dynamics, model_system, index: int, warm: dict) -> tuple[dict, dict]:
+        """CMA-ES on the corrected model, refined, then L-BFGS; the better of it and ``warm``.
+
+        Returns the chosen :meth:`_optimise` result and the metrics of the comparison.
+        """
+        # A new search on the corrected model: after the first rollout it
+        # swung up the band cart-pole where L-BFGS from the previous policy
+        # stayed at J = 36 of 40 (docs/notes/residual-correction.md). As for
+        # the first policy, the CMA-ES result is first refined under the
+        # propagation of the corrected model alone: L-BFGS on the model with
+        # the GP, started from the raw CMA-ES policy, stayed at J = 32.
+        self.reporter.update("CMA-ES on the corrected model")
+        found = self._cma_search(model_system, index)
+        if self.config.cma_refine_iterations > 0:
+            found = self._refine(model_system, found, index).policy
+        self.reporter.update("L-BFGS from the CMA-ES policy")
+        searched, _ = self._optimise(frame, dynamics, self._unravel(found.theta), index)
+        chosen = "replan" if searched["J"] < warm["J"] else "warm"
+        record = {
+            "J_warm": warm["J"],
+            "J_replan": searched["J"],
+            "cma_cost": found.cost,
+            "cma_generations": found.generations,
+            "cma_seconds": found.seconds,
+            "chosen": chosen,
+        }
+        return (searched if chosen == "replan" else warm), record
 
     def _refine(self, system, found, index: int):
         """:func:`refine_under_propagation` of a CMA-ES result on ``system``'s simplified model."""
