@@ -11,7 +11,7 @@ import pytest
 from tiny_budgets import TINY
 
 from simpilco.errors import ConfigError
-from simpilco.learners import LearnerConfig, learn
+from simpilco.learners import LearnerConfig, learn, resume
 from simpilco.learners.correction import CorrectedSystem, fit_correction
 from simpilco.systems import get_system
 
@@ -108,3 +108,15 @@ def test_correction_options_are_checked_and_older_runs_keep_their_model():
     old = LearnerConfig.from_dict({"learner": "residual"})  # a config.json of session 5
     assert (old.correction, old.replan) == ("none", False)
     assert (LearnerConfig().correction, LearnerConfig().replan) == ("force", True)
+
+
+def test_residual_with_the_force_resumes_to_the_same_result(tmp_path):
+    """A run stopped after its first rollout and resumed fits the same force and
+    runs the same policy as an uninterrupted one."""
+    a = learn("pendulum-spring/k100", "residual", 1, tmp_path / "a", **{**TINY, "max_rollouts": 2})
+    learn("pendulum-spring/k100", "residual", 1, tmp_path / "b", **{**TINY, "max_rollouts": 1})
+    b = resume(tmp_path / "b", quiet=True, max_rollouts=2)
+    name = "policies/policy_001.npz"
+    with np.load(a.run_dir / name) as x, np.load(b.run_dir / name) as y:
+        for key in ("centres", "targets", "correction_weights"):
+            np.testing.assert_array_equal(x[key], y[key])
