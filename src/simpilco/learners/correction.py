@@ -107,6 +107,8 @@ class CorrectedSystem:
         self.weights = jnp.asarray(weights, dtype=float)
 
     def __getattr__(self, name):
+        if name == "_system":  # not set yet (a copy being built): no recursion
+            raise AttributeError(name)
         return getattr(self._system, name)
 
     def simplified_step(self, x: jax.Array, u: jax.Array) -> jax.Array:
