@@ -3,25 +3,42 @@
 Importing :mod:`simpilco` here switches JAX to float64 before any test
 module touches jax, whatever the collection order.
 
-The tests keep JAX's persistent compilation cache in a folder of their own
-(shared with the worker processes they start), not the user's
-``~/.cache/simpilco/jax``: a benchmark writing there while a test read an
-entry aborted the test process (session 6).
+The tests run with JAX's persistent compilation cache off
+(``SIMPILCO_JAX_CACHE=off``, inherited by the worker processes they start),
+and each module's compiled programs are freed when it ends. In session 6 the
+cold-cache suite crashed inside XLA at the same test three times (abort in
+the cache's read, abort in its write, then a segmentation fault in the
+compiler with the cache off); with both measures it passed (408 tests). The
+likeliest cause, not proven, is the number of programs kept in one process
+(vm.max_map_count is 65530 here).
 """
 
 import os
 
+import jax
 import pytest
 
 import simpilco  # noqa: F401
 
 
 @pytest.fixture(autouse=True, scope="session")
-def _own_compilation_cache(tmp_path_factory):
+def _no_compilation_cache():
     previous = os.environ.get("SIMPILCO_JAX_CACHE")
-    os.environ["SIMPILCO_JAX_CACHE"] = str(tmp_path_factory.mktemp("jax-cache"))
+    os.environ["SIMPILCO_JAX_CACHE"] = "off"
     yield
     if previous is None:
         os.environ.pop("SIMPILCO_JAX_CACHE")
     else:
         os.environ["SIMPILCO_JAX_CACHE"] = previous
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _fresh_jax_caches():
+    """Free the programs each test module compiled once it is done.
+
+    The whole suite runs in one process; the residual learner compiles anew
+    for each fitted force, and with every program kept the XLA compiler
+    crashed (segmentation fault, abort) late in the suite.
+    """
+    yield
+    jax.clear_caches()
