@@ -117,26 +117,15 @@ class LearnerConfig:
         _at_least(self, "cma_refine_iterations", 0)
         if not isinstance(self.seed, int) or self.seed < 0:
             raise ConfigError(f"seed must be an integer >= 0, got {self.seed!r}")
-        if self.residual_moments not in RESIDUAL_METHODS:
-            raise ConfigError(
-                f"residual_moments must be one of {', '.join(RESIDUAL_METHODS)}, "
-                f"got {self.residual_moments!r}"
-            )
-        if not isinstance(self.reference_inputs, bool):
-            raise ConfigError(
-                f"reference_inputs must be true or false, got {self.reference_inputs!r}"
-            )
+        _one_of(self, "residual_moments", RESIDUAL_METHODS)
+        for name in ("reference_inputs", "replan", "cma_anchor"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"{name} must be true or false, got {getattr(self, name)!r}")
         if self.reference_inputs and self.learner != "difference":
             raise ConfigError(
                 f"reference_inputs applies to the difference learner only, not {self.learner}"
             )
-        if self.correction not in CORRECTIONS:
-            raise ConfigError(
-                f"correction must be one of {', '.join(CORRECTIONS)}, got {self.correction!r}"
-            )
-        for name in ("replan", "cma_anchor"):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"{name} must be true or false, got {getattr(self, name)!r}")
+        _one_of(self, "correction", CORRECTIONS)
         if not self.cma_sigma > 0:
             raise ConfigError(f"cma_sigma must be > 0, got {self.cma_sigma!r}")
         if self.learner == "pilco" and self.initial_rollouts >= self.max_rollouts:
@@ -166,6 +155,12 @@ class LearnerConfig:
 ADDED_LATER: dict[str, Any] = {"correction": "none", "replan": False}
 """Fields added after the first runs, with the value that means "as before"
 (an older ``config.json`` without them resumes as it was made)."""
+
+
+def _one_of(config: LearnerConfig, name: str, choices: tuple[str, ...]) -> None:
+    value = getattr(config, name)
+    if value not in choices:
+        raise ConfigError(f"{name} must be one of {', '.join(choices)}, got {value!r}")
 
 
 def _at_least(config: LearnerConfig, name: str, low: int) -> None:

@@ -430,14 +430,7 @@ class UserSystem:
 
     def simplified_step(self, x: jax.Array, u: jax.Array) -> jax.Array:
         """One control period of the simplified model; ``u`` clipped to ``±u_max``."""
-        x = jnp.asarray(x, dtype=float)
-        if self.derivative is not None:
-            deriv = self.derivative
-            return rk4_hold_step(
-                lambda xi, ui, _p: deriv(xi, ui), x, u, {}, self.dt, self.u_max, self.substeps
-            )
-        u = jnp.clip(jnp.reshape(jnp.asarray(u, dtype=x.dtype), (-1,)), -self.u_max, self.u_max)
-        return jnp.asarray(self.step(x, u), dtype=x.dtype)
+        return self.simplified_step_forced(x, u, 0.0)
 
     def simplified_step_forced(self, x: jax.Array, u: jax.Array, force: jax.Array) -> jax.Array:
         """``Phi(x, clip(u, ±u_max) + force)``: the force (F,) added to the clipped control."""

@@ -191,15 +191,7 @@ class System:
         ``x`` (D,), ``u`` (F,) or scalar, clipped to ``±u_max`` and held;
         ``config.substeps`` RK4 sub-steps. Jit-, vmap- and grad-able.
         """
-        return rk4_hold_step(
-            self.physics.derivative,
-            x,
-            u,
-            self.physics.params(self.simplified_config),
-            self.dt,
-            self.u_max,
-            self.config.substeps,
-        )
+        return self.simplified_step_forced(x, u, 0.0)
 
     def simplified_step_forced(self, x: jax.Array, u: jax.Array, force: jax.Array) -> jax.Array:
         """:meth:`simplified_step` with ``force`` (F,) added where the control acts.
