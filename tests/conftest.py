@@ -36,9 +36,10 @@ def _no_compilation_cache():
 def _fresh_jax_caches():
     """Free the programs each test module compiled once it is done.
 
-    The whole suite runs in one process; the residual learner compiles anew
-    for each fitted force, and with every program kept the XLA compiler
-    crashed (segmentation fault, abort) late in the suite.
+    The whole suite runs in one process; with every program kept the XLA
+    compiler crashed (segmentation fault, abort) late in the suite. Then the
+    residual learner still compiled anew for each fitted force; since
+    session 7 the force is traced data, but the measure stays.
     """
     yield
     jax.clear_caches()

@@ -353,3 +353,32 @@ def test_gradient_matches_central_differences(method, policy_kind):
         n_checks=8,
         seed=GRAD_CASES.index((method, policy_kind)),
     )
+
+
+# ----------------------------------------------------------------------------- model as data
+
+
+def test_partial_model_is_traced_one_program_serves_every_value():
+    """A ``jax.tree_util.Partial`` model's arrays are traced: a second value of
+    them reuses the compiled program (the Python model is not traced again) and
+    gives the prediction of the same model written as a plain function."""
+    p = make_problem("pendulum", "linear")
+    traces = []
+
+    def scaled_pendulum(gain, x, u):
+        traces.append(1)  # runs only while JAX traces
+        return pendulum_step(x, gain * u)
+
+    def predicted(model):
+        return predict_trajectory_residual(
+            p.policy, p.params, None, p.cost, p.init, model, 4, p.angles
+        )
+
+    first = predicted(jax.tree_util.Partial(scaled_pendulum, jnp.array(1.0)))
+    traced = len(traces)
+    second = predicted(jax.tree_util.Partial(scaled_pendulum, jnp.array(0.5)))
+    assert traced > 0 and len(traces) == traced
+    plain = predicted(lambda x, u: pendulum_step(x, 0.5 * u))
+    np.testing.assert_allclose(np.asarray(second.means), np.asarray(plain.means), rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(second.covs), np.asarray(plain.covs), rtol=1e-10)
+    assert not np.allclose(np.asarray(first.means), np.asarray(second.means))

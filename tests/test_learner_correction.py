@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -85,6 +86,23 @@ def test_corrected_system_with_no_force_is_the_system():
         corrected.simplified_trajectory(x, controls), system.simplified_trajectory(x, controls)
     )
     assert corrected.horizon == system.horizon and corrected.goal_state is system.goal_state
+
+
+def test_corrected_models_of_one_system_differ_only_in_their_traced_weights():
+    """Every fit's ``f_W`` has one static part, so compiled programs are shared, and
+    through a jitted call it is ``Phi(x, u + b(x, u) W)`` with ``b`` written out here."""
+    system = get_system("cartpole-band/k25")
+    W = np.array([[-24.0], [-1.0], [0.1], [0.2], [-0.3], [0.05], [0.4]])
+    zero = CorrectedSystem(system, np.zeros((7, 1))).simplified_step
+    fitted = CorrectedSystem(system, W).simplified_step
+    leaves, tree = jax.tree_util.tree_flatten(fitted)
+    assert tree == jax.tree_util.tree_flatten(zero)[1]
+    np.testing.assert_array_equal(leaves[0], W)
+    x, u = jnp.array([0.3, -0.2, 1.0, 2.0]), jnp.array([4.0])
+    b = np.array([0.3, -0.2, 1.0, 4.0, np.sin(2.0), np.cos(2.0), 1.0])
+    expected = system.simplified_step_forced(x, u, jnp.asarray(b @ W))
+    step = jax.jit(lambda model, x, u: model(x, u))
+    np.testing.assert_allclose(step(fitted, x, u), expected, rtol=1e-12)
 
 
 def test_residual_iteration_records_the_force_and_the_replanned_search(tmp_path):

@@ -20,7 +20,7 @@ Public API:
   :func:`expected_return_and_grad`, :class:`Reference`.
 * Residual model (simplified model plus GP): :func:`residual_moments`,
   :func:`predict_trajectory_residual`, :func:`expected_return_residual`,
-  :func:`expected_return_residual_and_grad`.
+  :func:`expected_return_residual_and_grad`, :func:`simplified_model`.
 """
 
 from simpilco.engine.cost import SaturatingCost, cost, expected_cost, expected_cost_augmented
@@ -64,6 +64,7 @@ from simpilco.engine.residual import (
     expected_return_residual_grad_and_prediction,
     predict_trajectory_residual,
     residual_moments,
+    simplified_model,
 )
 from simpilco.engine.sparse_gp import (
     SparseGPFit,
@@ -122,6 +123,7 @@ __all__ = [
     "StepMoments",
     "residual_moments",
     "predict_trajectory_residual",
+    "simplified_model",
     "expected_return_residual",
     "expected_return_residual_and_grad",
     "expected_return_residual_grad_and_prediction",

@@ -88,6 +88,13 @@ rates against exact quadrature.
 Angles in the GP input add PILCO's approximation (non-Gaussian features
 matched as Gaussian), which vanishes with ``eps`` as well.
 
+**The simplified model as data.** ``f`` may carry parameters that change
+between calls while its form does not (the ``residual`` learner's fitted
+force, refitted every iteration). Pass it as a
+``jax.tree_util.Partial(g, *arrays)``: ``g`` is static (hashed), the
+arrays are traced, so one compiled program serves every value of them
+(:func:`simplified_model`). A plain function is static as a whole.
+
 **Over the horizon** the step replaces the GP step of
 :func:`~simpilco.engine.propagation.scan_prediction` (the real state is
 modelled directly: the zero reference); the expected return and its
@@ -97,8 +104,9 @@ exact gradient by reverse-mode autodiff mirror
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
-from functools import partial
+from functools import partial, wraps
 from typing import Any, NamedTuple
 
 import jax
@@ -118,6 +126,7 @@ from simpilco.engine.propagation import (
 __all__ = [
     "METHODS",
     "StepMoments",
+    "simplified_model",
     "residual_moments",
     "predict_trajectory_residual",
     "expected_return_residual",
@@ -133,6 +142,33 @@ _CHOLESKY_JITTER = 1e-10
 
 Simplified = Callable[[jnp.ndarray, jnp.ndarray], jnp.ndarray]
 """``f(x (D,), u (F,)) -> x_next (D,)``: the simplified model's one control period."""
+
+
+def simplified_model(f: Simplified) -> jax.tree_util.Partial:
+    """``f`` as a JAX pytree: a :class:`jax.tree_util.Partial` as it is, else ``Partial(f)``.
+
+    The pytree's function is static, its bound arrays traced (module
+    docstring, **The simplified model as data**).
+    """
+    return f if isinstance(f, jax.tree_util.Partial) else jax.tree_util.Partial(f)
+
+
+def _jit_with_model(static_argnames: tuple[str, ...]):
+    """``jax.jit`` whose argument ``simplified`` is passed on as :func:`simplified_model`."""
+
+    def decorate(fn):
+        signature = inspect.signature(fn)
+        jitted = jax.jit(fn, static_argnames=static_argnames)
+
+        @wraps(fn)
+        def call(*args, **kwargs):
+            bound = signature.bind(*args, **kwargs)
+            bound.arguments["simplified"] = simplified_model(bound.arguments["simplified"])
+            return jitted(*bound.args, **bound.kwargs)
+
+        return call
+
+    return decorate
 
 
 class StepMoments(NamedTuple):
@@ -187,7 +223,7 @@ def _square_root(cov: jnp.ndarray) -> jnp.ndarray:
     return jnp.linalg.cholesky(cov + shift * jnp.eye(cov.shape[0], dtype=cov.dtype))
 
 
-@partial(jax.jit, static_argnames=("simplified", "angles", "method"))
+@_jit_with_model(("angles", "method"))
 def residual_moments(
     simplified: Simplified,
     gp: GPPosterior,
@@ -199,7 +235,8 @@ def residual_moments(
     """Moments of ``x_{t+1} = f(z) + g(z)`` for a Gaussian ``z = [x_t, u_t]``.
 
     Args:
-        simplified: the simplified model ``f(x, u)`` (static, hashable).
+        simplified: the simplified model ``f(x, u)``: a function (static, hashable)
+            or a :class:`jax.tree_util.Partial` (module docstring).
         gp: the residual GP on ``dynamics_features`` inputs, ``D`` outputs.
         z_mean: ``(D + F,)`` mean of ``[x_t, u_t]``.
         z_cov: ``(D + F, D + F)`` covariance.
@@ -237,10 +274,10 @@ def _trajectory(policy, simplified, horizon, angles, method, params, gp, cost, i
     return scan_prediction(policy, angles, params, gp, cost, init, reference, step)
 
 
-_STATIC = ("policy", "simplified", "horizon", "angles", "method")
+_STATIC = ("policy", "horizon", "angles", "method")
 
 
-@partial(jax.jit, static_argnames=_STATIC)
+@_jit_with_model(_STATIC)
 def predict_trajectory_residual(
     policy: Any,
     params: Any,
@@ -263,8 +300,10 @@ def predict_trajectory_residual(
             simplified model alone, as the initial policy's refinement uses it).
         cost: the saturating cost of the state.
         init: Gaussian over ``x_0``.
-        simplified: the simplified model ``f(x, u)`` (static, hashable: a
-            module-level function or a bound method of a hashable object).
+        simplified: the simplified model ``f(x, u)``: a function (static,
+            hashable: a module-level function or a bound method of a hashable
+            object) or a :class:`jax.tree_util.Partial` whose bound arrays are
+            traced (module docstring).
         horizon: number of steps ``H`` (static).
         angles: indices of angle coordinates of the state (static).
         method: ``"linearise"`` or ``"unscented"`` (static).
@@ -280,7 +319,7 @@ def _return(policy, simplified, horizon, angles, method, params, gp, cost, init)
     return prediction.costs[1:].sum()
 
 
-@partial(jax.jit, static_argnames=_STATIC)
+@_jit_with_model(_STATIC)
 def expected_return_residual(
     policy, params, gp, cost, init, simplified, horizon, angles=(), method="linearise"
 ) -> jnp.ndarray:
@@ -288,7 +327,7 @@ def expected_return_residual(
     return _return(policy, simplified, horizon, angles, method, params, gp, cost, init)
 
 
-@partial(jax.jit, static_argnames=_STATIC)
+@_jit_with_model(_STATIC)
 def expected_return_residual_and_grad(
     policy, params, gp, cost, init, simplified, horizon, angles=(), method="linearise"
 ):
@@ -298,7 +337,7 @@ def expected_return_residual_and_grad(
     )
 
 
-@partial(jax.jit, static_argnames=_STATIC)
+@_jit_with_model(_STATIC)
 def expected_return_residual_grad_and_prediction(
     policy, params, gp, cost, init, simplified, horizon, angles=(), method="linearise"
 ):

@@ -45,7 +45,8 @@ errors falls from (0.042, 0.81, 2.1, 0.11) to (0.012, 0.044, 0.11, 0.015)
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import NamedTuple
+from dataclasses import dataclass
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -94,12 +95,24 @@ def corrected_step(system, weights, x, u):
     return system.simplified_step_forced(x, u, force)
 
 
+@dataclass(frozen=True)
+class _ForcedStep:
+    """``(W, x, u) -> f_W(x, u)`` for one system: static, equal for equal systems."""
+
+    system: Any
+
+    def __call__(self, weights, x, u):
+        return corrected_step(self.system, weights, x, u)
+
+
 class CorrectedSystem:
     """``system`` with its simplified model replaced by ``f_W``.
 
     Every other attribute is the system's own, so the CMA-ES search and the
     propagation use it as they use the system
     (:mod:`simpilco.learners.initial_policy`, :mod:`simpilco.engine.residual`).
+    Its :attr:`simplified_step` carries ``W`` as traced data, so the programs
+    compiled for one fit serve the next (every ``residual`` iteration refits).
     """
 
     def __init__(self, system, weights):
@@ -111,9 +124,10 @@ class CorrectedSystem:
             raise AttributeError(name)
         return getattr(self._system, name)
 
-    def simplified_step(self, x: jax.Array, u: jax.Array) -> jax.Array:
-        """``f_W(x, u)``: the simplified step with the fitted force."""
-        return corrected_step(self._system, self.weights, x, u)
+    @property
+    def simplified_step(self) -> jax.tree_util.Partial:
+        """``f_W(x, u)``: the simplified step with the fitted force (a pytree, ``W`` its leaf)."""
+        return jax.tree_util.Partial(_ForcedStep(self._system), self.weights)
 
     def simplified_trajectory(self, x0: jax.Array, controls: jax.Array) -> jax.Array:
         """States (H+1, D) of ``f_W`` from ``x0`` under ``controls`` (H, F)."""

@@ -56,6 +56,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from functools import cache, partial
 
 import jax
 import jax.numpy as jnp
@@ -65,9 +66,11 @@ from jax.flatten_util import ravel_pytree
 
 from simpilco.engine import RBFParams, RBFPolicy, SaturatingCost, cost
 from simpilco.engine.policies import RBF_NOISE_STD, RBF_SIGNAL_STD, squash
+from simpilco.engine.residual import simplified_model
 from simpilco.engine.trig import features
 from simpilco.learners.optimisers import cmaes, lbfgs
-from simpilco.learners.residual import ResidualFrame
+from simpilco.learners.residual import ResidualFrame, batched_step
+from simpilco.systems.integrate import open_loop_trajectory
 from simpilco.systems.rollout import Rollout
 
 __all__ = [
@@ -119,20 +122,68 @@ class InitialPolicy:
 
 def simplified_rollout(system, policy: RBFPolicy, params: RBFParams, x0):
     """Deterministic simplified-model rollout: states ``(H+1, D)``, controls ``(H, F)``."""
+    return _rollout(simplified_model(system.simplified_step), policy, params, x0, system.horizon)
+
+
+def _rollout(model, policy, params, x0, horizon: int):
+    """:func:`simplified_rollout` of the model ``model`` (a ``simplified_model`` pytree)."""
 
     def body(x, _):
         u = policy(params, x)
-        nxt = system.simplified_step(x, u)
+        nxt = model(x, u)
         return nxt, (nxt, u)
 
-    _, (xs, us) = jax.lax.scan(body, x0, None, length=system.horizon)
+    _, (xs, us) = jax.lax.scan(body, x0, None, length=horizon)
     return jnp.concatenate([x0[None], xs]), us
 
 
-def _finish(system, policy, unravel, flat, started, generations, evaluations, runs):
+@cache
+def _unravel(policy: RBFPolicy):
+    """Flat vector -> ``RBFParams`` of ``policy`` (the ``ravel_pytree`` layout of ``theta``)."""
+    D = policy.state_dim
+    with jax.ensure_compile_time_eval():  # concrete, even when first asked inside a trace
+        return ravel_pytree(policy.init_params(0, np.zeros(D), np.eye(D)))[1]
+
+
+# The searches' compiled programs take the simplified model as a traced pytree
+# (``simplified_model``), so a ``residual`` run's CMA-ES on each newly corrected
+# model reuses them.
+@partial(jax.jit, static_argnames=("policy", "horizon", "angles"))
+def _mean_costs(model, policy, flats, starts, saturating, horizon, angles):
+    """``(P,)`` summed saturating cost of each flat policy ``(P, n)``, averaged over ``starts``."""
+
+    def one(flat):
+        params = _unravel(policy)(flat)
+        states = jax.vmap(lambda x0: _rollout(model, policy, params, x0, horizon)[0])(starts)
+        return cost(saturating, states[:, 1:], angles).sum(-1).mean()
+
+    return jax.vmap(one)(flats)
+
+
+@partial(jax.jit, static_argnames=("policy", "horizon"))
+def _rollouts_from(model, policy, flat, starts, horizon):
+    """States ``(S, H+1, D)`` and controls ``(S, H, F)`` of one flat policy from each start."""
+    params = _unravel(policy)(flat)
+    return jax.vmap(lambda x0: _rollout(model, policy, params, x0, horizon))(starts)
+
+
+@jax.jit
+def _jacobians(model, x, u):
+    """``(df/dx, df/du)`` of the model at ``(x, u)``."""
+    return jax.jacobian(model, argnums=(0, 1))(x, u)
+
+
+@jax.jit
+def _trajectories(model, x0s, controls):
+    """States ``(N, H+1, D)`` of the model from ``x0s`` (N, D) under ``controls`` (N, H, F)."""
+    return jax.vmap(partial(open_loop_trajectory, model))(x0s, controls)
+
+
+def _finish(system, policy, flat, started, generations, evaluations, runs):
     x0 = jnp.asarray(system.init_mean, dtype=float)
-    states, controls = jax.jit(lambda f: simplified_rollout(system, policy, unravel(f), x0))(
-        jnp.asarray(flat)
+    model = simplified_model(system.simplified_step)
+    states, controls = (
+        a[0] for a in _rollouts_from(model, policy, jnp.asarray(flat), x0[None], system.horizon)
     )
     angles = tuple(system.angle_indices)
     total = float(cost(SaturatingCost.from_spec(system.cost), states[1:], angles).sum())
@@ -161,15 +212,14 @@ def plain_cma(
 ) -> InitialPolicy:
     """CMA-ES on all RBF parameters, from ``start``, on the mean-start rollout's cost."""
     started = time.perf_counter()
-    flat0, unravel = ravel_pytree(start)
+    flat0, _ = ravel_pytree(start)
     x0 = jnp.asarray(system.init_mean, dtype=float)
     sat, angles = SaturatingCost.from_spec(system.cost), tuple(system.angle_indices)
+    model = simplified_model(system.simplified_step)
 
-    def rollout_cost(flat):
-        states, _ = simplified_rollout(system, policy, unravel(flat), x0)
-        return cost(sat, states[1:], angles).sum()
+    def batch(X):
+        return _mean_costs(model, policy, X, x0[None], sat, system.horizon, angles)
 
-    batch = jax.jit(jax.vmap(rollout_cost))
     result = cmaes(
         lambda X: np.asarray(batch(jnp.asarray(X))),
         np.asarray(flat0),
@@ -179,9 +229,7 @@ def plain_cma(
         seed=seed,
         callback=callback,
     )
-    return _finish(
-        system, policy, unravel, result.x, started, result.iterations, result.evaluations, 1
-    )
+    return _finish(system, policy, result.x, started, result.iterations, result.evaluations, 1)
 
 
 class _GoalFit:
@@ -192,9 +240,8 @@ class _GoalFit:
         self.goal = np.asarray(system.goal_state, dtype=float)
         self.angles = list(system.angle_indices)
         u_max = float(system.u_max)
-        goal, u0 = jnp.asarray(self.goal), jnp.zeros(F)
-        A = np.asarray(jax.jacobian(lambda x: system.simplified_step(x, u0))(goal))
-        B = np.asarray(jax.jacobian(lambda u: system.simplified_step(goal, u))(u0))
+        goal, model = jnp.asarray(self.goal), simplified_model(system.simplified_step)
+        A, B = (np.asarray(j) for j in _jacobians(model, goal, jnp.zeros(F)))
         sat = SaturatingCost.from_spec(system.cost)
         Q = np.asarray(jax.hessian(lambda x: cost(sat, x[None], tuple(self.angles))[0])(goal))
         Q = 0.5 * (Q + Q.T) + 1e-6 * np.eye(D)
@@ -203,11 +250,10 @@ class _GoalFit:
         self.gain = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
 
         # States the saturated LQR visits from perturbed goal states (20 x 20 steps).
-        step = jax.jit(jax.vmap(system.simplified_step))
         x = self.goal + _GOAL_SAMPLE_STD * rng.standard_normal((20, D))
         visited = [self.goal[None], x]
         for _ in range(19):
-            x = np.asarray(step(jnp.asarray(x), jnp.asarray(self.lqr(x, u_max))))
+            x = np.asarray(batched_step(model, jnp.asarray(x), jnp.asarray(self.lqr(x, u_max))))
             visited.append(x)
         X = np.concatenate(visited)
         X = X[np.all(np.abs(self.offset(X)) < 5 * _GOAL_SAMPLE_STD + 2.0, axis=1)]
@@ -234,7 +280,8 @@ def _spread_std(system, rng: np.random.Generator) -> np.ndarray:
     std0 = np.sqrt(np.diag(system.init_cov))
     X0 = system.init_mean + std0 * rng.standard_normal((30, D))
     U = rng.uniform(-u_max, u_max, (30, H, F))
-    xs = np.asarray(jax.vmap(system.simplified_trajectory)(jnp.asarray(X0), jnp.asarray(U)))
+    model = simplified_model(system.simplified_step)
+    xs = np.asarray(_trajectories(model, jnp.asarray(X0), jnp.asarray(U)))
     return xs.reshape(-1, D).std(0)
 
 
@@ -273,7 +320,6 @@ def anchored_cma(
     spread = _spread_std(system, rng)
     ls = np.concatenate([spread[plain], np.full(2 * len(angles), _ANGLE_LENGTHSCALE)])
     goal_features = np.asarray(features(jnp.asarray(fit.goal), angles))
-    _, unravel = ravel_pytree(policy.init_params(0, system.init_mean, system.init_cov))
 
     def kernel(a, b):
         return RBF_SIGNAL_STD**2 * np.exp(-0.5 * (((a[:, None] - b[None]) / ls) ** 2).sum(-1))
@@ -316,18 +362,14 @@ def anchored_cma(
         [system.init_mean, system.init_mean + std0 * rng.standard_normal((n_check, D))]
     )
     sat = SaturatingCost.from_spec(system.cost)
+    model = simplified_model(system.simplified_step)
 
-    def objective(flat):
-        params = unravel(flat)
-        states = jax.vmap(lambda x0: simplified_rollout(system, policy, params, x0)[0])(
-            jnp.asarray(starts)
-        )
-        return cost(sat, states[:, 1:], angles).sum(-1).mean()
+    def batch(flats):
+        return _mean_costs(model, policy, flats, jnp.asarray(starts), sat, system.horizon, angles)
 
-    batch = jax.jit(jax.vmap(objective))
-    check = jax.jit(
-        jax.vmap(lambda f, x0: simplified_rollout(system, policy, unravel(f), x0), (None, 0))
-    )
+    def check(flat, x0s):
+        return _rollouts_from(model, policy, flat, x0s, system.horizon)
+
     times = system.dt * np.arange(system.horizon + 1)
     best_key, best_flat = None, None
     used = evaluations = 0
@@ -353,7 +395,7 @@ def anchored_cma(
         key = (not ok[0], -float(np.mean(ok[1:])), result.value)
         if best_key is None or key < best_key:
             best_key, best_flat = key, flat
-    return _finish(system, policy, unravel, best_flat, started, used, evaluations, runs)
+    return _finish(system, policy, best_flat, started, used, evaluations, runs)
 
 
 @dataclass(frozen=True)
@@ -387,8 +429,7 @@ def refine_under_propagation(
 ) -> Refinement:
     """L-BFGS on ``J_f`` (module docstring, **Refinement**) from the CMA-ES policy ``found``."""
     started = time.perf_counter()
-    template = policy.init_params(0, system.init_mean, system.init_cov)
-    _, unravel = ravel_pytree(template)
+    unravel = _unravel(policy)
     frame = ResidualFrame.for_system(system, method)
     saturating = SaturatingCost.from_spec(system.cost)
     angles = tuple(system.angle_indices)
@@ -415,7 +456,6 @@ def refine_under_propagation(
     refined = _finish(  # its seconds: the search's and the refinement's
         system,
         policy,
-        unravel,
         opt.x,
         started - found.seconds,
         found.generations,

@@ -24,22 +24,24 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from functools import cache
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from simpilco.engine import Gaussian, dynamics_features
-from simpilco.engine.residual import expected_return_residual_grad_and_prediction
+from simpilco.engine.residual import (
+    expected_return_residual_grad_and_prediction,
+    simplified_model,
+)
 
-__all__ = ["ResidualFrame"]
+__all__ = ["ResidualFrame", "batched_step"]
 
 
-@cache
-def _batched_step(simplified_step):
-    """``f`` jitted over a batch of ``(states (N, D), controls (N, F))``."""
-    return jax.jit(jax.vmap(simplified_step))
+@jax.jit
+def batched_step(model, states, controls):
+    """``f`` (a :func:`~simpilco.engine.residual.simplified_model`) over ``(N, D), (N, F)``."""
+    return jax.vmap(model)(states, controls)
 
 
 @dataclass(frozen=True)
@@ -47,7 +49,8 @@ class ResidualFrame:
     """The residual model of a system: its simplified step, horizon and ``x_0 ~ N(mu_0, S_0)``.
 
     Attributes:
-        simplified_step: the simplified model ``f(x (D,), u (F,))`` (pure JAX, hashable).
+        simplified_step: the simplified model ``f(x (D,), u (F,))``: pure JAX, a hashable
+            function or a :class:`jax.tree_util.Partial` whose arrays are traced.
         horizon: steps ``H`` of a rollout.
         init: the initial-state distribution.
         method: how ``f`` is moment-matched: ``"linearise"`` or ``"unscented"``.
@@ -75,12 +78,14 @@ class ResidualFrame:
             trajectories: ``(states (H+1, D), controls (H, F))`` pairs of real rollouts.
             angles: indices of the state's angle coordinates.
         """
-        step = _batched_step(self.simplified_step)
+        model = simplified_model(self.simplified_step)
         inputs, targets = [], []
         for states, controls in trajectories:
             states = np.asarray(states, dtype=float)
             controls = np.asarray(controls, dtype=float)
-            predicted = np.asarray(step(jnp.asarray(states[:-1]), jnp.asarray(controls)))
+            predicted = np.asarray(
+                batched_step(model, jnp.asarray(states[:-1]), jnp.asarray(controls))
+            )
             inputs.append(np.asarray(dynamics_features(states[:-1], controls, tuple(angles))))
             targets.append(states[1:] - predicted)
         return np.concatenate(inputs), np.concatenate(targets)
