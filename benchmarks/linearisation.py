@@ -84,7 +84,7 @@ def _policies(run: RunDirectory, system, unravel) -> list[tuple[str, RBFParams, 
         params = RBFParams(*(jnp.asarray(stored[f]) for f in RBFParams._fields))
         model = system
         if "correction_weights" in stored:
-            model = CorrectedSystem(system, stored["correction_weights"])
+            model = CorrectedSystem(system, stored["correction_weights"], run.config.held_force)
         out.append((file.name, params, model))
     return out
 

@@ -29,19 +29,49 @@ def _random_rollouts(system, n: int, seed: int):
     return out
 
 
+def _constant(value):
+    return lambda _x, _u: jnp.array([value])
+
+
 def test_forced_step_adds_an_unclipped_force_to_the_clipped_control():
     system = get_system("cartpole-band/k25")
     x = jnp.array([0.3, -0.2, 1.0, 2.0])
     np.testing.assert_array_equal(
-        system.simplified_step_forced(x, 3.0, jnp.zeros(1)), system.simplified_step(x, 3.0)
+        system.simplified_step_forced(x, 3.0, _constant(0.0)), system.simplified_step(x, 3.0)
     )
     np.testing.assert_allclose(
-        system.simplified_step_forced(x, 3.0, jnp.array([4.0])), system.simplified_step(x, 7.0)
+        system.simplified_step_forced(x, 3.0, _constant(4.0)), system.simplified_step(x, 7.0)
     )
     # 20 + 5 exceeds u_max = 10: the control is clipped to 10, the force is not.
-    forced = system.simplified_step_forced(x, 20.0, jnp.array([5.0]))
+    forced = system.simplified_step_forced(x, 20.0, _constant(5.0))
     assert not np.allclose(forced, system.simplified_step(x, 15.0))
-    np.testing.assert_allclose(forced, system.simplified_step_forced(x, 10.0, jnp.array([5.0])))
+    np.testing.assert_allclose(forced, system.simplified_step_forced(x, 10.0, _constant(5.0)))
+
+
+@pytest.mark.parametrize("k", [25.0, 50.0, 120.0])
+def test_the_band_as_a_fitted_force_is_the_real_system(k):
+    """``d_W = -k x_c`` acting along the integration is the band itself: the
+    corrected step is the real system's noise-free step (same RK4 sub-steps), and
+    over 40 steps the cart's oscillation keeps its size. Held over each period
+    instead, the same force pumps the oscillation up (the model before session 7)."""
+    system = get_system("cartpole-band/k50", k=k)
+    W = np.zeros((7, 1))
+    W[CART_POSITION, 0] = -k
+    band = CorrectedSystem(system, W)
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        x, u = rng.standard_normal(4), rng.uniform(-10, 10, 1)
+        np.testing.assert_allclose(
+            band.simplified_step(jnp.asarray(x), jnp.asarray(u)),
+            system._real_step(x, u),
+            rtol=1e-10,
+            atol=1e-12,
+        )
+    x0, controls = jnp.array([0.2, 0.0, 0.0, 0.0]), jnp.zeros((40, 1))
+    amplitude = np.abs(np.asarray(band.simplified_trajectory(x0, controls))[:, 0]).max()
+    assert amplitude < 0.21
+    held = CorrectedSystem(system, W, held=True).simplified_trajectory(x0, controls)
+    assert np.nanmax(np.abs(np.asarray(held)[:, 0])) > 2 * 0.2  # k = 120: it diverges
 
 
 def test_fit_recovers_the_band_stiffness_and_explains_the_errors():
@@ -99,8 +129,12 @@ def test_corrected_models_of_one_system_differ_only_in_their_traced_weights():
     assert tree == jax.tree_util.tree_flatten(zero)[1]
     np.testing.assert_array_equal(leaves[0], W)
     x, u = jnp.array([0.3, -0.2, 1.0, 2.0]), jnp.array([4.0])
-    b = np.array([0.3, -0.2, 1.0, 4.0, np.sin(2.0), np.cos(2.0), 1.0])
-    expected = system.simplified_step_forced(x, u, jnp.asarray(b @ W))
+
+    def force(xi, ui):
+        b = jnp.stack([xi[0], xi[1], xi[2], ui[0], jnp.sin(xi[3]), jnp.cos(xi[3]), 1.0])
+        return b @ jnp.asarray(W)
+
+    expected = system.simplified_step_forced(x, u, force)
     step = jax.jit(lambda model, x, u: model(x, u))
     np.testing.assert_allclose(step(fitted, x, u), expected, rtol=1e-12)
 
@@ -123,9 +157,14 @@ def test_correction_options_are_checked_and_older_runs_keep_their_model():
         LearnerConfig(learner="residual", correction="spring")
     with pytest.raises(ConfigError, match="replan must be true or false"):
         LearnerConfig(learner="residual", replan="yes")
+    with pytest.raises(ConfigError, match="held_force must be true or false"):
+        LearnerConfig(learner="residual", held_force=1)
     old = LearnerConfig.from_dict({"learner": "residual"})  # a config.json of session 5
     assert (old.correction, old.replan) == ("none", False)
+    session6 = LearnerConfig.from_dict({"learner": "residual", "correction": "force"})
+    assert session6.held_force
     assert (LearnerConfig().correction, LearnerConfig().replan) == ("force", True)
+    assert not LearnerConfig().held_force
 
 
 def test_residual_with_the_force_resumes_to_the_same_result(tmp_path):

@@ -68,6 +68,9 @@ class LearnerConfig:
             coordinates to the real data before the GP is trained
             (:mod:`simpilco.learners.correction`); ``"none"`` trains the GP
             on the simplified model's own errors.
+        held_force: ``residual`` with the force: hold it at its value at the
+            start of each control period instead of letting it act along the
+            integration (the model of runs made before session 7, which keep it).
         replan: ``residual``: every iteration also runs the CMA-ES search on
             the corrected model and keeps whichever policy, that one or the
             previous one after L-BFGS, has the lower predicted ``J``.
@@ -95,6 +98,7 @@ class LearnerConfig:
     residual_moments: str = "linearise"
     reference_inputs: bool = False
     correction: str = "force"
+    held_force: bool = False
     replan: bool = True
     plots: bool = True
 
@@ -118,7 +122,7 @@ class LearnerConfig:
         if not isinstance(self.seed, int) or self.seed < 0:
             raise ConfigError(f"seed must be an integer >= 0, got {self.seed!r}")
         _one_of(self, "residual_moments", RESIDUAL_METHODS)
-        for name in ("reference_inputs", "replan", "cma_anchor"):
+        for name in ("reference_inputs", "replan", "cma_anchor", "held_force"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} must be true or false, got {getattr(self, name)!r}")
         if self.reference_inputs and self.learner != "difference":
@@ -152,7 +156,7 @@ class LearnerConfig:
         return cls(**{**ADDED_LATER, **data})
 
 
-ADDED_LATER: dict[str, Any] = {"correction": "none", "replan": False}
+ADDED_LATER: dict[str, Any] = {"correction": "none", "replan": False, "held_force": True}
 """Fields added after the first runs, with the value that means "as before"
 (an older ``config.json`` without them resumes as it was made)."""
 

@@ -15,12 +15,23 @@ The force is linear in the GP's input features plus a constant,
 
 ``phi`` the :func:`~simpilco.engine.propagation.dynamics_features`
 (angles as sine and cosine, so ``b`` is bounded in them). It is added to
-the clipped control of the simplified model's step ``Phi``
+the clipped control of the simplified model's dynamics ``dx/dt = g(x, u)``
+and acts all through the control period
 (:meth:`~simpilco.systems.System.simplified_step_forced`; the force
 itself is not clipped, a band can pull harder than the motor):
 
-.. math::  f_W(x, u) = \\Phi\\big(x, \\bar u + d_W(x, \\bar u)\\big), \\qquad
-           \\bar u = \\mathrm{clip}(u, \\pm u_{max}).
+.. math::  f_W(x_t, u) = x(t + \\Delta t), \\qquad
+           \\dot x(s) = g\\big(x(s), \\bar u + d_W(x(s), \\bar u)\\big), \\qquad
+           \\bar u = \\mathrm{clip}(u, \\pm u_{max}),
+
+integrated as the simplified model is (RK4 sub-steps, ``d_W`` at every
+stage). For the band cart-pole ``d_W = -k x_c`` is then the real system.
+Until session 7 the force was held at ``d_W(x_t, \\bar u)`` over the period
+(``held=True``, kept for runs made then): a restoring force held over a
+step adds energy, and with the exact band the model's cart oscillation
+grew from 0.2 m to 4.1 m in 40 steps on ``cartpole-band/k50`` (the real
+one stays within 0.2 m), which the fit could only partly offset with
+other coefficients.
 
 ``W`` minimises the scaled one-step error over every real transition,
 with a small ridge term for features that the data do not tell apart,
@@ -37,15 +48,19 @@ This is a parametric prior in the sense of Chatzilygeroudis & Mouret
 the model's masses and lengths, so it needs nothing of the system but its
 simplified step. Measured on ``cartpole-band/k25`` from the first real
 rollout (40 transitions, seeds 0 and 1): the coefficient of the cart
-position is -23.8 and -24.3 N/m (the band: -25), and the spread of the
-errors falls from (0.042, 0.81, 2.1, 0.11) to (0.012, 0.044, 0.11, 0.015)
-(x, dx, dtheta, theta).
+position is -24.7 and -25.3 N/m (the band: -25), and on seed 0 the spread
+of the errors falls from (0.042, 0.81, 2.1, 0.11) to (0.012, 0.030, 0.094,
+0.014) (x, dx, dtheta, theta). On ``cartpole-band/k50``: -49.8 and -50.2.
+The held force of before read -23.8 and -24.3 (k50: -45.3, -46.3), with a
+spurious damping of the cart's velocity (-1.0 N s/m; k50: -2.1) to offset
+the energy it added.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import partial
 from typing import Any, NamedTuple
 
 import jax
@@ -87,11 +102,19 @@ def _basis(x, u, angles):
     return jnp.concatenate([phi, jnp.ones(1, dtype=phi.dtype)])
 
 
-def corrected_step(system, weights, x, u):
-    """``f_W(x, u)`` of the module docstring (pure JAX)."""
+def corrected_step(system, weights, x, u, held: bool = False):
+    """``f_W(x, u)`` of the module docstring (pure JAX); ``held``: the force of ``(x, u)``
+    held over the period (as before session 7)."""
     x = jnp.asarray(x, dtype=float)
     u = jnp.clip(jnp.reshape(jnp.asarray(u, dtype=x.dtype), (-1,)), -system.u_max, system.u_max)
-    force = _basis(x, u, tuple(system.angle_indices)) @ weights
+    angles = tuple(system.angle_indices)
+
+    def force(xi, ui):
+        return _basis(xi, ui, angles) @ weights
+
+    if held:
+        start = force(x, u)
+        return system.simplified_step_forced(x, u, lambda _x, _u: start)
     return system.simplified_step_forced(x, u, force)
 
 
@@ -100,9 +123,10 @@ class _ForcedStep:
     """``(W, x, u) -> f_W(x, u)`` for one system: static, equal for equal systems."""
 
     system: Any
+    held: bool
 
     def __call__(self, weights, x, u):
-        return corrected_step(self.system, weights, x, u)
+        return corrected_step(self.system, weights, x, u, self.held)
 
 
 class CorrectedSystem:
@@ -115,9 +139,10 @@ class CorrectedSystem:
     compiled for one fit serve the next (every ``residual`` iteration refits).
     """
 
-    def __init__(self, system, weights):
+    def __init__(self, system, weights, held: bool = False):
         self._system = system
         self.weights = jnp.asarray(weights, dtype=float)
+        self.held = held
 
     def __getattr__(self, name):
         if name == "_system":  # not set yet (a copy being built): no recursion
@@ -127,7 +152,7 @@ class CorrectedSystem:
     @property
     def simplified_step(self) -> jax.tree_util.Partial:
         """``f_W(x, u)``: the simplified step with the fitted force (a pytree, ``W`` its leaf)."""
-        return jax.tree_util.Partial(_ForcedStep(self._system), self.weights)
+        return jax.tree_util.Partial(_ForcedStep(self._system, self.held), self.weights)
 
     def simplified_trajectory(self, x0: jax.Array, controls: jax.Array) -> jax.Array:
         """States (H+1, D) of ``f_W`` from ``x0`` under ``controls`` (H, F)."""
@@ -135,7 +160,10 @@ class CorrectedSystem:
 
 
 def fit_correction(
-    system, trajectories: Sequence[tuple[np.ndarray, np.ndarray]], ridge: float = RIDGE
+    system,
+    trajectories: Sequence[tuple[np.ndarray, np.ndarray]],
+    ridge: float = RIDGE,
+    held: bool = False,
 ) -> Correction:
     """Fit ``W`` to real ``(states (H+1, D), controls (H, F))`` pairs (module docstring)."""
     angles = tuple(system.angle_indices)
@@ -147,7 +175,8 @@ def fit_correction(
 
     def errors(flat):
         weights = jnp.reshape(flat, (p, F))
-        return x_next - jax.vmap(lambda xi, ui: corrected_step(system, weights, xi, ui))(x, u)
+        step = partial(corrected_step, system, weights, held=held)
+        return x_next - jax.vmap(step)(x, u)
 
     zero = jnp.zeros(p * F)
     before = np.asarray(errors(zero))

@@ -253,8 +253,9 @@ class _Learner:
         self.reporter.begin(f"rollout {index}: model learning")
         correction, model_system = None, self.system
         if self.config.learner == "residual" and self.config.correction == "force":
-            correction = fit_correction(self.system, usable)
-            model_system = CorrectedSystem(self.system, correction.weights)
+            held = self.config.held_force
+            correction = fit_correction(self.system, usable, held=held)
+            model_system = CorrectedSystem(self.system, correction.weights, held)
             frame = ResidualFrame.for_system(model_system, self.config.residual_moments)
         inputs, targets = frame.training_data(usable, self.angles)
         self.reporter.update(f"GP training on {len(inputs)} points")

@@ -85,7 +85,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from simpilco.errors import ConfigError
-from simpilco.systems.integrate import open_loop_trajectory, rk4_hold_step
+from simpilco.systems.integrate import Force, no_force, open_loop_trajectory, rk4_hold_step
 from simpilco.systems.rollout import Rollout
 from simpilco.systems.spec import CostSpec, SuccessSpec
 
@@ -430,18 +430,26 @@ class UserSystem:
 
     def simplified_step(self, x: jax.Array, u: jax.Array) -> jax.Array:
         """One control period of the simplified model; ``u`` clipped to ``±u_max``."""
-        return self.simplified_step_forced(x, u, 0.0)
+        return self.simplified_step_forced(x, u, no_force)
 
-    def simplified_step_forced(self, x: jax.Array, u: jax.Array, force: jax.Array) -> jax.Array:
-        """``Phi(x, clip(u, ±u_max) + force)``: the force (F,) added to the clipped control."""
+    def simplified_step_forced(self, x: jax.Array, u: jax.Array, force: Force) -> jax.Array:
+        """As :meth:`System.simplified_step_forced`: ``force(x, u)`` (F,) added to the clipped
+        control, at every integration stage for a ``derivative``; a model given as a
+        discrete ``step`` has no stages, so there the force at ``(x, u)`` is held."""
         x = jnp.asarray(x, dtype=float)
         u = jnp.clip(jnp.reshape(jnp.asarray(u, dtype=x.dtype), (-1,)), -self.u_max, self.u_max)
         if self.derivative is not None:
             deriv = self.derivative
             return rk4_hold_step(
-                lambda xi, ui, _p: deriv(xi, ui), x, u + force, {}, self.dt, jnp.inf, self.substeps
+                lambda xi, ui, _p: deriv(xi, ui + force(xi, ui)),
+                x,
+                u,
+                {},
+                self.dt,
+                jnp.inf,
+                self.substeps,
             )
-        return jnp.asarray(self.step(x, u + force), dtype=x.dtype)
+        return jnp.asarray(self.step(x, u + force(x, u)), dtype=x.dtype)
 
     def simplified_trajectory(self, x0: jax.Array, controls: jax.Array) -> jax.Array:
         """States (H+1, D) of the simplified model from ``x0`` under ``controls`` (H, F)."""

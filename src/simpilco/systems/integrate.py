@@ -24,10 +24,25 @@ from collections.abc import Callable, Mapping
 import jax
 import jax.numpy as jnp
 
-__all__ = ["Derivative", "rk4_hold_step", "jit_rk4_hold_step", "open_loop_trajectory"]
+__all__ = [
+    "Derivative",
+    "Force",
+    "no_force",
+    "rk4_hold_step",
+    "jit_rk4_hold_step",
+    "open_loop_trajectory",
+]
 
 Derivative = Callable[[jax.Array, jax.Array, Mapping[str, float]], jax.Array]
 """``f(x (D,), u (F,), params) -> dx/dt (D,)``."""
+
+Force = Callable[[jax.Array, jax.Array], jax.Array]
+"""``force(x (D,), u (F,)) -> (F,)``: added to the control (``simplified_step_forced``)."""
+
+
+def no_force(x: jax.Array, u: jax.Array) -> jax.Array:
+    """The zero :data:`Force`."""
+    return jnp.zeros_like(u)
 
 
 def rk4_hold_step(

@@ -22,7 +22,13 @@ import numpy as np
 
 from simpilco.errors import ConfigError
 from simpilco.systems.cartpole import CARTPOLE, CartPoleBandConfig
-from simpilco.systems.integrate import jit_rk4_hold_step, open_loop_trajectory, rk4_hold_step
+from simpilco.systems.integrate import (
+    Force,
+    jit_rk4_hold_step,
+    no_force,
+    open_loop_trajectory,
+    rk4_hold_step,
+)
 from simpilco.systems.pendulum import PENDULUM, PendulumSpringConfig
 from simpilco.systems.rollout import Rollout
 from simpilco.systems.spec import CostSpec, Physics, SuccessSpec
@@ -191,21 +197,30 @@ class System:
         ``x`` (D,), ``u`` (F,) or scalar, clipped to ``±u_max`` and held;
         ``config.substeps`` RK4 sub-steps. Jit-, vmap- and grad-able.
         """
-        return self.simplified_step_forced(x, u, 0.0)
+        return self.simplified_step_forced(x, u, no_force)
 
-    def simplified_step_forced(self, x: jax.Array, u: jax.Array, force: jax.Array) -> jax.Array:
-        """:meth:`simplified_step` with ``force`` (F,) added where the control acts.
+    def simplified_step_forced(self, x: jax.Array, u: jax.Array, force: Force) -> jax.Array:
+        """:meth:`simplified_step` with a force ``force(x, u)`` (F,) added where the control acts.
 
-        ``x' = Phi(x, clip(u, ±u_max) + force)``: the control is clipped,
-        the force is not (a band can pull harder than the motor). The channel
-        of the residual learner's fitted correction
+        The simplified model's ``dx/dt = g(x, u)`` becomes
+        ``g(x, u + force(x, u))``, with ``u = clip(u, ±u_max)`` held over the
+        period and ``force`` evaluated at every stage of the integration from
+        the stage's state, so a force that depends on the state (a band's
+        ``-k x_c``) acts as it does in continuous time. The control is
+        clipped, the force is not (a band can pull harder than the motor).
+        The channel of the residual learner's fitted correction
         (:mod:`simpilco.learners.correction`).
         """
         u = jnp.clip(jnp.reshape(jnp.asarray(u, dtype=float), (-1,)), -self.u_max, self.u_max)
+        derivative = self.physics.derivative
+
+        def forced(xi, ui, params):
+            return derivative(xi, ui + force(xi, ui), params)
+
         return rk4_hold_step(
-            self.physics.derivative,
+            forced,
             x,
-            u + force,
+            u,
             self.physics.params(self.simplified_config),
             self.dt,
             jnp.inf,
