@@ -122,11 +122,11 @@ class InitialPolicy:
 
 def simplified_rollout(system, policy: RBFPolicy, params: RBFParams, x0):
     """Deterministic simplified-model rollout: states ``(H+1, D)``, controls ``(H, F)``."""
-    return _rollout(simplified_model(system.simplified_step), policy, params, x0, system.horizon)
+    return _rollout(system.simplified_step, policy, params, x0, system.horizon)
 
 
 def _rollout(model, policy, params, x0, horizon: int):
-    """:func:`simplified_rollout` of the model ``model`` (a ``simplified_model`` pytree)."""
+    """:func:`simplified_rollout` of the one-step model ``model(x, u)``."""
 
     def body(x, _):
         u = policy(params, x)
