@@ -148,6 +148,8 @@ def test_residual_iteration_records_the_force_and_the_replanned_search(tmp_path)
     assert np.asarray(it["correction"]["weights"]).shape == (5, 1)  # [dtheta, u, sin, cos, 1]
     assert it["replan"]["chosen"] in ("warm", "replan")
     assert it["predicted_J"] == min(it["replan"]["J_warm"], it["replan"]["J_replan"])
+    # the refinement keeps the better of the CMA-ES policy and its L-BFGS result
+    assert it["replan"]["refine_J_after"] <= it["replan"]["refine_J_before"]
     with np.load(out / "policies" / "policy_001.npz") as z:
         np.testing.assert_allclose(z["correction_weights"], it["correction"]["weights"])
 

@@ -431,19 +431,22 @@ class _Learner:
         # the GP, started from the raw CMA-ES policy, stayed at J = 32.
         self.reporter.update("CMA-ES on the corrected model")
         found = self._cma_search(model_system, index)
-        if self.config.cma_refine_iterations > 0:
-            found = self._refine(model_system, found, index).policy
-        self.reporter.update("L-BFGS from the CMA-ES policy")
-        searched, _ = self._optimise(frame, dynamics, self._unravel(found.theta), index)
-        chosen = "replan" if searched["J"] < warm["J"] else "warm"
         record = {
-            "J_warm": warm["J"],
-            "J_replan": searched["J"],
             "cma_cost": found.cost,
             "cma_generations": found.generations,
             "cma_seconds": found.seconds,
-            "chosen": chosen,
         }
+        if self.config.cma_refine_iterations > 0:
+            refined = self._refine(model_system, found, index)
+            found = refined.policy
+            # J of the corrected model without the GP, before and after: where
+            # a swing-up of the deterministic search is lost (k = 50: cost 4.6
+            # deterministic, J = 35.6 after L-BFGS with the GP).
+            record |= {"refine_J_before": refined.J_before, "refine_J_after": refined.J_after}
+        self.reporter.update("L-BFGS from the CMA-ES policy")
+        searched, _ = self._optimise(frame, dynamics, self._unravel(found.theta), index)
+        chosen = "replan" if searched["J"] < warm["J"] else "warm"
+        record |= {"J_warm": warm["J"], "J_replan": searched["J"], "chosen": chosen}
         return (searched if chosen == "replan" else warm), record
 
     def _refine(self, system, found, index: int):
