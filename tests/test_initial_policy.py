@@ -6,11 +6,13 @@ import numpy as np
 import pytest
 
 from simpilco.engine import Gaussian, RBFPolicy, SaturatingCost
-from simpilco.engine.residual import expected_return_residual
+from simpilco.engine.residual import expected_return_residual, simplified_model
 from simpilco.learners.initial_policy import (
     anchored_cma,
     plain_cma,
+    refine_by_continuation,
     refine_under_propagation,
+    sampled_costs,
     simplified_rollout,
 )
 from simpilco.systems import get_system
@@ -115,3 +117,53 @@ def test_refinement_lowers_the_propagated_cost_and_keeps_its_reference():
     np.testing.assert_allclose(refined.policy.controls, np.asarray(controls), rtol=1e-12)
     assert refined.policy.cost == pytest.approx(float(system.cost_of(np.asarray(states))[1:].sum()))
     assert refined.policy.seconds >= found.seconds + refined.seconds - 1e-6
+
+
+def test_sampled_costs_average_rollouts_written_out_step_by_step():
+    """The batched estimate against a plain Python loop of policy and model."""
+    system = get_system("pendulum", duration=1.0)
+    policy = _policy(system, 4)
+    inits = [policy.init_params(k, system.init_mean, system.init_cov) for k in range(3)]
+    flats = [np.asarray(jax.flatten_util.ravel_pytree(p)[0]) for p in inits]
+    _, unravel = jax.flatten_util.ravel_pytree(inits[0])
+    starts = np.random.default_rng(0).normal(system.init_mean, 0.3, (5, system.state_dim))
+    got = sampled_costs(simplified_model(system.simplified_step), system, policy, flats, starts)
+    expected = []
+    for flat in flats:
+        params, total = unravel(jnp.asarray(flat)), 0.0
+        for x0 in starts:
+            x, states = jnp.asarray(x0), []
+            for _ in range(system.horizon):
+                x = system.simplified_step(x, policy(params, x))
+                states.append(np.asarray(x))
+            total += float(system.cost_of(np.array(states)).sum())
+        expected.append(total / len(starts))
+    np.testing.assert_allclose(got, expected, rtol=1e-9)
+
+
+def test_continuation_stages_never_raise_their_own_propagated_cost():
+    """Each stage keeps its start unless L-BFGS lowered J_f under its own ``s S_0``;
+    the last stage (``s = 1``) is then no worse than its start under ``S_0``."""
+    system = get_system("pendulum", duration=1.5)
+    policy = _policy(system, 5)
+    start = policy.init_params(0, system.init_mean, system.init_cov)
+    theta = np.asarray(jax.flatten_util.ravel_pytree(start)[0])
+    scales = (0.01, 0.3, 1.0)
+    stages = refine_by_continuation(system, policy, theta, iterations=8, scales=scales)
+    assert len(stages) == len(scales)
+    _, unravel = jax.flatten_util.ravel_pytree(start)
+    sat, angles = SaturatingCost.from_spec(system.cost), tuple(system.angle_indices)
+
+    def propagated(flat, scale):
+        init = Gaussian(jnp.asarray(system.init_mean), scale * jnp.asarray(system.init_cov))
+        params = unravel(jnp.asarray(flat))
+        step, horizon = system.simplified_step, system.horizon
+        return float(
+            expected_return_residual(policy, params, None, sat, init, step, horizon, angles)
+        )
+
+    previous = theta
+    for stage, scale in zip(stages, scales, strict=True):
+        assert propagated(stage, scale) <= propagated(previous, scale) + 1e-9
+        previous = stage
+    assert propagated(stages[0], scales[0]) < propagated(theta, scales[0])  # the first stage moved

@@ -14,6 +14,7 @@ from tiny_budgets import TINY
 from simpilco.errors import ConfigError
 from simpilco.learners import LearnerConfig, learn, resume
 from simpilco.learners.correction import CorrectedSystem, fit_correction
+from simpilco.learners.initial_policy import CONTINUATION_SCALES
 from simpilco.systems import get_system
 
 # Basis b(x, u) of the cart-pole: [x_c, dx_c, dtheta, u, sin theta, cos theta, 1].
@@ -154,7 +155,23 @@ def test_residual_iteration_records_the_force_and_the_replanned_search(tmp_path)
         np.testing.assert_allclose(z["correction_weights"], it["correction"]["weights"])
 
 
+def test_sampled_replan_runs_the_candidate_with_the_lowest_sampled_cost(tmp_path):
+    out = tmp_path / "run"
+    learn("pendulum-spring/k100", "residual", 0, out, max_rollouts=2, replan_select="sampled", **{
+        **TINY, "confirm_rollouts": 1})  # fmt: skip
+    lines = [json.loads(s) for s in (out / "metrics.jsonl").read_text().splitlines()]
+    replan = lines[1]["replan"]
+    names = ["cma", *(f"continuation_{s:g}" for s in CONTINUATION_SCALES), "replan", "warm"]
+    assert list(replan["sampled_costs"]) == names
+    assert replan["chosen"] == min(names, key=replan["sampled_costs"].get)
+    assert lines[1]["predicted_J"] == replan["J_chosen"]
+    with np.load(out / "policies" / "policy_001.npz") as z:
+        assert float(z["predicted_J"]) == replan["J_chosen"]
+
+
 def test_correction_options_are_checked_and_older_runs_keep_their_model():
+    with pytest.raises(ConfigError, match="replan_select must be one of predicted, sampled"):
+        LearnerConfig(learner="residual", replan_select="best")
     with pytest.raises(ConfigError, match="correction must be one of force, none"):
         LearnerConfig(learner="residual", correction="spring")
     with pytest.raises(ConfigError, match="replan must be true or false"):

@@ -12,8 +12,9 @@ import pytest
 from tiny_budgets import TINY
 
 from simpilco.engine import dynamics_features
+from simpilco.engine.gp import fit_gp
 from simpilco.learners import learn
-from simpilco.learners.residual import ResidualFrame
+from simpilco.learners.residual import ResidualFrame, with_gp_mean
 from simpilco.systems import get_system
 
 
@@ -79,3 +80,33 @@ def test_exact_simplified_model_first_rollout_succeeds_and_gp_learns_zero(tmp_pa
     lines = [json.loads(s) for s in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
     assert lines[0]["success"] and lines[1]["kind"] == "policy"
     assert max(lines[1]["gp"]["signal_std"]) < 0.05, lines[1]["gp"]
+
+
+def test_gp_mean_model_adds_the_learned_residual_to_the_simplified_step():
+    """On transitions ``x' = f(x, u) + r(x, u)`` with a smooth known ``r``, the
+    deterministic model ``f + m_g`` predicts held-out transitions to within a small
+    fraction of ``r``, inside a jitted call (the GP is traced data); with
+    the GP trained on zero residuals it is ``f``."""
+    system = get_system("pendulum-spring/k100")
+    frame = ResidualFrame.for_system(system)
+    step = jax.jit(system.simplified_step)
+    rng = np.random.default_rng(2)
+    x = rng.uniform([-3.0, -np.pi], [3.0, np.pi], (260, 2))
+    u = rng.uniform(-5.0, 5.0, (260, 1))
+    r = np.array([_known_residual(xi, ui) for xi, ui in zip(x, u, strict=True)])
+    nxt = np.asarray(jax.vmap(step)(jnp.asarray(x), jnp.asarray(u))) + r
+    trajectories = [(np.stack([x[i], nxt[i]]), u[i : i + 1]) for i in range(200)]
+    inputs, targets = frame.training_data(trajectories, system.angle_indices)
+    gp = fit_gp(inputs, targets, restarts=0, max_iter=200).posterior
+    model = with_gp_mean(system.simplified_step, gp, system.angle_indices)
+    predicted = jax.jit(jax.vmap(lambda m, a, b: m(a, b), in_axes=(None, 0, 0)))(
+        model, jnp.asarray(x[200:]), jnp.asarray(u[200:])
+    )
+    error = np.abs(np.asarray(predicted) - nxt[200:])
+    assert np.all(error.max(0) < 0.1 * np.abs(r[200:]).max(0))
+
+    zero = fit_gp(inputs, 0.0 * targets, restarts=0, max_iter=20).posterior
+    flat = with_gp_mean(system.simplified_step, zero, system.angle_indices)
+    np.testing.assert_allclose(
+        flat(jnp.asarray(x[0]), jnp.asarray(u[0])), step(x[0], u[0]), rtol=0, atol=1e-8
+    )

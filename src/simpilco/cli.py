@@ -176,7 +176,13 @@ def _run_simulate(args: argparse.Namespace) -> int:
 
 
 def _configure_learn(p: argparse.ArgumentParser) -> None:
-    from simpilco.learners.config import CORRECTIONS, LEARNERS, RESIDUAL_METHODS, LearnerConfig
+    from simpilco.learners.config import (
+        CORRECTIONS,
+        LEARNERS,
+        REPLAN_SELECTIONS,
+        RESIDUAL_METHODS,
+        LearnerConfig,
+    )
 
     defaults = LearnerConfig()
     _add_system_args(p)
@@ -256,6 +262,13 @@ def _configure_learn(p: argparse.ArgumentParser) -> None:
         help="residual: do not rerun CMA-ES on the corrected model each iteration",
     )
     p.add_argument(
+        "--replan-select",
+        choices=REPLAN_SELECTIONS,
+        default=defaults.replan_select,
+        help="residual: pick the replanned policy by its predicted J (predicted) or by "
+        "sampled rollouts of the corrected model and GP mean (sampled) (default %(default)s)",
+    )
+    p.add_argument(
         "--reference-inputs",
         action="store_true",
         help="difference: the GP also sees the reference state x^A_t (beyond the thesis)",
@@ -321,6 +334,7 @@ def _run_learn(args: argparse.Namespace) -> int:
             "reference_inputs",
             "correction",
             "replan",
+            "replan_select",
         )
     }
     try:

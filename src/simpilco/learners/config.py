@@ -10,6 +10,9 @@ from simpilco.engine.residual import METHODS as RESIDUAL_METHODS
 from simpilco.errors import ConfigError
 from simpilco.learners.correction import CORRECTIONS
 
+REPLAN_SELECTIONS = ("predicted", "sampled")
+"""How ``residual``'s replan picks the policy to run (:class:`LearnerConfig`, ``replan_select``)."""
+
 __all__ = ["LEARNERS", "LearnerConfig"]
 
 LEARNERS = ("pilco", "difference", "residual")
@@ -74,6 +77,14 @@ class LearnerConfig:
         replan: ``residual``: every iteration also runs the CMA-ES search on
             the corrected model and keeps whichever policy, that one or the
             previous one after L-BFGS, has the lower predicted ``J``.
+        replan_select: ``residual`` with ``replan``: ``"predicted"`` picks by
+            the predicted ``J`` (above); ``"sampled"`` also refines the CMA-ES
+            policy by continuation
+            (:func:`~simpilco.learners.initial_policy.refine_by_continuation`)
+            and picks, among the CMA-ES policy, every stage of the
+            continuation and the two L-BFGS results, the one with the lowest
+            mean cost of sampled rollouts of the corrected model plus the GP's
+            mean (:func:`~simpilco.learners.residual.with_gp_mean`).
         plots: write figures after each iteration.
     """
 
@@ -100,6 +111,7 @@ class LearnerConfig:
     correction: str = "force"
     held_force: bool = False
     replan: bool = True
+    replan_select: str = "predicted"
     plots: bool = True
 
     def __post_init__(self) -> None:
@@ -130,6 +142,7 @@ class LearnerConfig:
                 f"reference_inputs applies to the difference learner only, not {self.learner}"
             )
         _one_of(self, "correction", CORRECTIONS)
+        _one_of(self, "replan_select", REPLAN_SELECTIONS)
         if not self.cma_sigma > 0:
             raise ConfigError(f"cma_sigma must be > 0, got {self.cma_sigma!r}")
         if self.learner == "pilco" and self.initial_rollouts >= self.max_rollouts:

@@ -64,7 +64,7 @@ import numpy as np
 import scipy.linalg
 from jax.flatten_util import ravel_pytree
 
-from simpilco.engine import RBFParams, RBFPolicy, SaturatingCost, cost
+from simpilco.engine import Gaussian, RBFParams, RBFPolicy, SaturatingCost, cost
 from simpilco.engine.policies import RBF_NOISE_STD, RBF_SIGNAL_STD, squash
 from simpilco.engine.residual import simplified_model
 from simpilco.engine.trig import features
@@ -74,11 +74,14 @@ from simpilco.systems.integrate import open_loop_trajectory
 from simpilco.systems.rollout import Rollout
 
 __all__ = [
+    "CONTINUATION_SCALES",
     "InitialPolicy",
     "Refinement",
     "anchored_cma",
     "plain_cma",
+    "refine_by_continuation",
     "refine_under_propagation",
+    "sampled_costs",
     "simplified_rollout",
 ]
 
@@ -417,6 +420,24 @@ class Refinement:
     seconds: float
 
 
+def _propagation_objective(system, policy: RBFPolicy, method: str, scale: float = 1.0):
+    """``flat -> (J_f, dJ_f/dflat)`` of the module docstring, from ``N(mu_0, scale S_0)``."""
+    unravel = _unravel(policy)
+    frame = ResidualFrame.for_system(system, method)
+    if scale != 1.0:
+        frame = replace(frame, init=Gaussian(frame.init.mean, scale * frame.init.cov))
+    saturating = SaturatingCost.from_spec(system.cost)
+    angles = tuple(system.angle_indices)
+
+    def value_and_grad(flat):  # the residual model's J with no GP: g = 0
+        (J, _), grad = frame.return_grad_and_prediction(
+            policy, unravel(jnp.asarray(flat)), None, saturating, angles
+        )
+        return float(J), np.asarray(ravel_pytree(grad)[0])
+
+    return value_and_grad
+
+
 def refine_under_propagation(
     system,
     policy: RBFPolicy,
@@ -429,17 +450,7 @@ def refine_under_propagation(
 ) -> Refinement:
     """L-BFGS on ``J_f`` (module docstring, **Refinement**) from the CMA-ES policy ``found``."""
     started = time.perf_counter()
-    unravel = _unravel(policy)
-    frame = ResidualFrame.for_system(system, method)
-    saturating = SaturatingCost.from_spec(system.cost)
-    angles = tuple(system.angle_indices)
-
-    def value_and_grad(flat):  # the residual model's J with no GP: g = 0
-        (J, _), grad = frame.return_grad_and_prediction(
-            policy, unravel(jnp.asarray(flat)), None, saturating, angles
-        )
-        return float(J), np.asarray(ravel_pytree(grad)[0])
-
+    value_and_grad = _propagation_objective(system, policy, method)
     before = value_and_grad(found.theta)[0]
     opt = lbfgs(
         value_and_grad,
@@ -463,3 +474,62 @@ def refine_under_propagation(
         found.runs,
     )
     return Refinement(refined, before, float(opt.value), opt.iterations, seconds)
+
+
+CONTINUATION_SCALES = (1e-4, 0.01, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.7, 1.0)
+"""Factors of ``S_0`` of :func:`refine_by_continuation`'s stages."""
+
+
+def refine_by_continuation(
+    system,
+    policy: RBFPolicy,
+    theta: np.ndarray,
+    *,
+    iterations: int,
+    method: str = "linearise",
+    seed: int = 0,
+    scales: tuple[float, ...] = CONTINUATION_SCALES,
+    callback: Callable[[int, float], None] | None = None,
+) -> list[np.ndarray]:
+    """The policies of L-BFGS on ``J_f`` from ``N(mu_0, s S_0)``, ``s`` growing stage by stage.
+
+    Each stage starts from the previous stage's policy (the first from
+    ``theta``) and keeps it where ``J_f`` did not fall. The point: with a
+    tiny ``s`` the Gaussian propagation is nearly the deterministic rollout
+    CMA-ES scored, so L-BFGS starts where a swing-up is visible, and each
+    widening asks for a little more robustness. On ``cartpole-band/k50``
+    the plain refinement at ``s = 1`` moved a CMA-ES swing-up (mean-start
+    cost 4.5) to a policy that does not swing up (cost 35), because the
+    linearised ``J_f`` of the swing-up is 38 of 40 while 1000 sampled
+    rollouts from ``N(mu_0, S_0)`` cost 17.4 on average
+    (``docs/notes/residual-correction.md``, "Where the k = 50 swing-up is lost").
+    Returns one policy per stage, in the order of ``scales``.
+    """
+    stages = []
+    current = np.asarray(theta, dtype=float)
+    for stage, scale in enumerate(scales):
+        value_and_grad = _propagation_objective(system, policy, method, scale)
+        before = value_and_grad(current)[0]
+        opt = lbfgs(
+            value_and_grad,
+            current,
+            max_iterations=iterations,
+            restarts=1,
+            seed=seed + stage,
+            callback=callback,
+        )
+        if opt.value < before:
+            current = np.asarray(opt.x)
+        stages.append(current)
+    return stages
+
+
+def sampled_costs(model, system, policy: RBFPolicy, flats, starts) -> np.ndarray:
+    """``(P,)`` summed saturating cost of each flat policy, averaged over deterministic rollouts
+    of the one-step ``model`` (a :func:`~simpilco.engine.residual.simplified_model`) from
+    each of ``starts`` ``(S, D)``: a Monte Carlo estimate of ``J`` when the starts are
+    drawn from ``N(mu_0, S_0)``."""
+    sat, angles = SaturatingCost.from_spec(system.cost), tuple(system.angle_indices)
+    flats = jnp.asarray(np.atleast_2d(flats))
+    values = _mean_costs(model, policy, flats, jnp.asarray(starts), sat, system.horizon, angles)
+    return np.asarray(values)

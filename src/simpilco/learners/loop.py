@@ -57,10 +57,17 @@ from simpilco.engine import (
 from simpilco.learners.config import LearnerConfig
 from simpilco.learners.correction import CorrectedSystem, fit_correction
 from simpilco.learners.frame import ModelFrame
-from simpilco.learners.initial_policy import anchored_cma, plain_cma, refine_under_propagation
+from simpilco.learners.initial_policy import (
+    CONTINUATION_SCALES,
+    anchored_cma,
+    plain_cma,
+    refine_by_continuation,
+    refine_under_propagation,
+    sampled_costs,
+)
 from simpilco.learners.optimisers import lbfgs
 from simpilco.learners.progress import Reporter
-from simpilco.learners.residual import ResidualFrame
+from simpilco.learners.residual import ResidualFrame, with_gp_mean
 from simpilco.learners.rundir import RolloutRecord, RunDirectory
 from simpilco.systems import System
 
@@ -83,7 +90,11 @@ _PURPOSES = {
     "lbfgs": 5,
     "cma": 6,
     "refine": 7,
+    "sampled": 8,
 }
+
+SAMPLED_STARTS = 100
+"""Initial states of the sampled rollouts that ``replan_select = "sampled"`` scores with."""
 
 
 def _seed(seed: int, index: int, purpose: str) -> int:
@@ -436,6 +447,8 @@ class _Learner:
             "cma_generations": found.generations,
             "cma_seconds": found.seconds,
         }
+        if self.config.replan_select == "sampled":
+            return self._replan_sampled(frame, dynamics, model_system, index, warm, found, record)
         if self.config.cma_refine_iterations > 0:
             refined = self._refine(model_system, found, index)
             found = refined.policy
@@ -448,6 +461,59 @@ class _Learner:
         chosen = "replan" if searched["J"] < warm["J"] else "warm"
         record |= {"J_warm": warm["J"], "J_replan": searched["J"], "chosen": chosen}
         return (searched if chosen == "replan" else warm), record
+
+    def _replan_sampled(self, frame, dynamics, model_system, index, warm, found, record):
+        """:meth:`_replan` with ``replan_select = "sampled"`` (:class:`LearnerConfig`).
+
+        The Gaussian propagation cannot tell these candidates apart on
+        ``cartpole-band/k50``: it puts a CMA-ES swing-up at J = 38 of 40
+        where its sampled rollouts cost 17, and the plain refinement lost the
+        swing-up (docs/notes/residual-correction.md, "Where the k = 50
+        swing-up is lost"). Sampled rollouts of the learned model, the
+        corrected simplified model plus the GP's mean, score them instead.
+        """
+        config = self.config
+        self.reporter.update("refining the CMA-ES policy by continuation")
+        stages = refine_by_continuation(
+            model_system,
+            self.policy,
+            found.theta,
+            iterations=max(config.cma_refine_iterations // 2, 1),
+            method=config.residual_moments,
+            seed=_seed(config.seed, index, "refine"),
+            callback=lambda it, J: self.reporter.update(f"iteration {it}, J = {J:.3f}"),
+        )
+        self.reporter.update("L-BFGS from the continued policy")
+        searched, _ = self._optimise(frame, dynamics, self._unravel(jnp.asarray(stages[-1])), index)
+        names = ["cma", *(f"continuation_{s:g}" for s in CONTINUATION_SCALES), "replan", "warm"]
+        flats = np.stack([found.theta, *stages, searched["flat"], warm["flat"]])
+        rng = np.random.default_rng(_seed(config.seed, index, "sampled"))
+        system = self.system
+        spread = np.linalg.cholesky(np.asarray(system.init_cov, dtype=float))
+        draws = rng.standard_normal((SAMPLED_STARTS, system.state_dim))
+        starts = system.init_mean + draws @ spread.T
+        model = with_gp_mean(model_system.simplified_step, dynamics, self.angles)
+        costs = sampled_costs(model, system, self.policy, flats, starts)
+        best = int(np.argmin(costs))
+        chosen = names[best]
+        if chosen == "replan":
+            result = searched
+        elif chosen == "warm":
+            result = warm
+        else:
+            params = self._unravel(jnp.asarray(flats[best]))
+            (J, prediction), _ = frame.return_grad_and_prediction(
+                self.policy, params, dynamics, self.cost, self.angles
+            )
+            result = {"J": float(J), "flat": flats[best], "prediction": prediction}
+        record |= {
+            "J_warm": warm["J"],
+            "J_replan": searched["J"],
+            "J_chosen": result["J"],
+            "chosen": chosen,
+            "sampled_costs": dict(zip(names, (float(c) for c in costs), strict=True)),
+        }
+        return result, record
 
     def _refine(self, system, found, index: int):
         """:func:`refine_under_propagation` of a CMA-ES result on ``system``'s simplified model."""

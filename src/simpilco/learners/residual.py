@@ -30,18 +30,38 @@ import jax.numpy as jnp
 import numpy as np
 
 from simpilco.engine import Gaussian, dynamics_features
+from simpilco.engine.gp import GPPosterior, predict
 from simpilco.engine.residual import (
     expected_return_residual_grad_and_prediction,
     simplified_model,
 )
 
-__all__ = ["ResidualFrame", "batched_step"]
+__all__ = ["ResidualFrame", "batched_step", "with_gp_mean"]
 
 
 @jax.jit
 def batched_step(model, states, controls):
     """``f`` (a :func:`~simpilco.engine.residual.simplified_model`) over ``(N, D), (N, F)``."""
     return jax.vmap(model)(states, controls)
+
+
+@dataclass(frozen=True)
+class _PlusGPMean:
+    """``(f, gp, x, u) -> f(x, u) + m_g(phi(x, u))``: static, equal for equal ``angles``."""
+
+    angles: tuple[int, ...]
+
+    def __call__(self, model, gp, x, u):
+        u = jnp.reshape(u, (-1,))
+        mean, _ = predict(gp, dynamics_features(x[None], u[None], self.angles))
+        return model(x, u) + mean[0]
+
+
+def with_gp_mean(model, gp: GPPosterior, angles: Sequence[int]) -> jax.tree_util.Partial:
+    """The deterministic one-step model ``x_{t+1} = f(x_t, u_t) + m_g(x_t, u_t)``, ``m_g`` the
+    GP's posterior mean (eq. 3.11), as a :func:`~simpilco.engine.residual.simplified_model`
+    pytree whose GP is traced: sampled rollouts of the residual model without its variance."""
+    return jax.tree_util.Partial(_PlusGPMean(tuple(angles)), simplified_model(model), gp)
 
 
 @dataclass(frozen=True)
