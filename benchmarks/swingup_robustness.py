@@ -1,0 +1,163 @@
+"""How robust is a CMA-ES swing-up, and what does the Gaussian propagation make of it? Prints JSON.
+
+On a band cart-pole with the band's force known exactly (the corrected model
+``f_W`` of :mod:`simpilco.learners.correction` with ``W`` = ``-k`` on the cart
+position and nothing else), for each ``--seeds``:
+
+1. one anchored CMA-ES run (:func:`~simpilco.learners.initial_policy.anchored_cma`,
+   ``--generations``) on that model;
+2. for its policy: the mean-start cost CMA-ES scored; ``J`` of ``N(mu_0, S_0)``
+   by linearisation and by the unscented transform
+   (:mod:`simpilco.engine.residual`, no GP); and the average cost and success
+   share of ``--samples`` deterministic rollouts from initial states drawn
+   from ``N(mu_0, S_0)`` (the Monte Carlo truth the two approximate);
+3. the same for every stage of
+   :func:`~simpilco.learners.initial_policy.refine_by_continuation`
+   (``--stage-iterations`` L-BFGS iterations a stage).
+
+Session 9 found, with the same steps on the model fitted from real rollouts,
+that a CMA-ES swing-up with mean-start cost 4.5 had J = 38.5 (linearised) and
+36.5 (unscented) of 40 while sampled rollouts cost 17.4
+(``docs/notes/residual-correction.md``, "Where the k = 50 swing-up is lost").
+
+Usage::
+
+    .venv/bin/python benchmarks/swingup_robustness.py
+    .venv/bin/python benchmarks/swingup_robustness.py --generations 20 --samples 100 \\
+        --stage-iterations 5 --seeds 0   # a smoke run, about a minute
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import simpilco  # noqa: F401  (float64)
+from simpilco.engine import RBFPolicy, SaturatingCost
+from simpilco.engine.residual import simplified_model
+from simpilco.learners.correction import CorrectedSystem
+from simpilco.learners.initial_policy import (
+    CONTINUATION_SCALES,
+    _rollouts_from,
+    _unravel,
+    anchored_cma,
+    refine_by_continuation,
+    sampled_costs,
+)
+from simpilco.learners.loop import default_centres
+from simpilco.learners.residual import ResidualFrame
+from simpilco.systems import get_system
+from simpilco.systems.rollout import Rollout
+
+
+def _exact_band_model(system) -> CorrectedSystem:
+    """``f_W`` with the band's ``-k x_c`` as its only term (basis order: ``[s without angles,
+    u, sin, cos, 1]``, :func:`~simpilco.engine.propagation.dynamics_features`)."""
+    cart = system.success.cart_index
+    if not hasattr(system.config, "k") or cart is None:
+        raise SystemExit("a band cart-pole is needed (a config field k and a cart)")
+    plain = [i for i in range(system.state_dim) if i not in system.angle_indices]
+    n_basis = len(plain) + system.control_dim + 2 * len(system.angle_indices) + 1
+    weights = np.zeros((n_basis, system.control_dim))
+    weights[plain.index(cart), 0] = -system.config.k
+    return CorrectedSystem(system, weights)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--system", default="cartpole-band/k50")
+    parser.add_argument("--seeds", default="0,1", help="comma-separated CMA-ES seeds")
+    parser.add_argument("--generations", type=int, default=300)
+    parser.add_argument("--samples", type=int, default=1000)
+    parser.add_argument("--stage-iterations", type=int, default=100)
+    args = parser.parse_args()
+
+    system = get_system(args.system)
+    model_system = _exact_band_model(system)
+    model = simplified_model(model_system.simplified_step)
+    angles = tuple(system.angle_indices)
+    policy = RBFPolicy(
+        state_dim=system.state_dim,
+        control_dim=system.control_dim,
+        u_max=float(system.u_max),
+        angle_indices=angles,
+        n_centres=default_centres(system, "residual"),
+    )
+    saturating = SaturatingCost.from_spec(system.cost)
+    rng = np.random.default_rng(0)
+    spread = np.linalg.cholesky(np.asarray(system.init_cov, dtype=float))
+    starts = system.init_mean + rng.standard_normal((args.samples, system.state_dim)) @ spread.T
+    times = system.dt * np.arange(system.horizon + 1)
+    frames = {m: ResidualFrame.for_system(model_system, m) for m in ("linearise", "unscented")}
+
+    def describe(theta) -> dict:
+        params = _unravel(policy)(jnp.asarray(theta))
+        out = {}
+        for method, frame in frames.items():
+            (J, _), _ = frame.return_grad_and_prediction(policy, params, None, saturating, angles)
+            out[f"J_{method}"] = float(J)
+        xs, us = (
+            np.asarray(a)
+            for a in _rollouts_from(model, policy, jnp.asarray(theta), starts, system.horizon)
+        )
+        ok = [system.is_success(Rollout(xs[i], us[i], times)) for i in range(len(starts))]
+        out["J_sampled"] = float(sampled_costs(model, system, policy, theta, starts)[0])
+        out["sampled_success"] = float(np.mean(ok))
+        return out
+
+    results = []
+    for seed in (int(s) for s in args.seeds.split(",")):
+        started = time.perf_counter()
+        found = anchored_cma(
+            model_system,
+            policy,
+            seed=seed,
+            sigma=1.0,
+            popsize=40,
+            generations=args.generations,
+            runs=1,
+        )
+        cma_seconds = time.perf_counter() - started
+        started = time.perf_counter()
+        stages = refine_by_continuation(
+            model_system, policy, found.theta, iterations=args.stage_iterations
+        )
+        continuation_seconds = time.perf_counter() - started
+        results.append(
+            {
+                "seed": seed,
+                "cma_mean_start_cost": found.cost,
+                "cma_seconds": cma_seconds,
+                "continuation_seconds": continuation_seconds,
+                "cma": describe(found.theta),
+                "continuation": [
+                    {"scale": scale, **describe(theta)}
+                    for scale, theta in zip(CONTINUATION_SCALES, stages, strict=True)
+                ],
+            }
+        )
+    print(
+        json.dumps(
+            {
+                "system": args.system,
+                "generations": args.generations,
+                "samples": args.samples,
+                "stage_iterations": args.stage_iterations,
+                "runs": results,
+                "machine": f"{platform.processor() or platform.machine()}, {jax.device_count()} "
+                f"{jax.default_backend()} device(s)",
+                "jax": jax.__version__,
+            },
+            indent=1,
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()
