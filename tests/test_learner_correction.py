@@ -142,8 +142,8 @@ def test_corrected_models_of_one_system_differ_only_in_their_traced_weights():
 
 def test_residual_iteration_records_the_force_and_the_replanned_search(tmp_path):
     out = tmp_path / "run"
-    learn("pendulum-spring/k100", "residual", 0, out, max_rollouts=2, **{
-        **TINY, "confirm_rollouts": 1})  # fmt: skip
+    options = {**TINY, "confirm_rollouts": 1, "replan_select": "predicted"}
+    learn("pendulum-spring/k100", "residual", 0, out, max_rollouts=2, **options)
     lines = [json.loads(s) for s in (out / "metrics.jsonl").read_text().splitlines()]
     it = lines[1]
     assert np.asarray(it["correction"]["weights"]).shape == (5, 1)  # [dtheta, u, sin, cos, 1]
@@ -157,8 +157,8 @@ def test_residual_iteration_records_the_force_and_the_replanned_search(tmp_path)
 
 def test_sampled_replan_runs_the_candidate_with_the_lowest_sampled_cost(tmp_path):
     out = tmp_path / "run"
-    learn("pendulum-spring/k100", "residual", 0, out, max_rollouts=2, replan_select="sampled", **{
-        **TINY, "confirm_rollouts": 1})  # fmt: skip
+    options = {**TINY, "confirm_rollouts": 1}  # replan_select left at its default, "sampled"
+    learn("pendulum-spring/k100", "residual", 0, out, max_rollouts=2, **options)
     lines = [json.loads(s) for s in (out / "metrics.jsonl").read_text().splitlines()]
     replan = lines[1]["replan"]
     names = ["cma", *(f"continuation_{s:g}" for s in CONTINUATION_SCALES), "replan", "warm"]
@@ -182,8 +182,11 @@ def test_correction_options_are_checked_and_older_runs_keep_their_model():
     assert (old.correction, old.replan) == ("none", False)
     session6 = LearnerConfig.from_dict({"learner": "residual", "correction": "force"})
     assert session6.held_force
+    session8 = LearnerConfig.from_dict({"learner": "residual", "held_force": False})
+    assert session8.replan_select == "predicted"
     assert (LearnerConfig().correction, LearnerConfig().replan) == ("force", True)
     assert not LearnerConfig().held_force
+    assert LearnerConfig().replan_select == "sampled"
 
 
 def test_residual_with_the_force_resumes_to_the_same_result(tmp_path):

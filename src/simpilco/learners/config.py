@@ -75,11 +75,12 @@ class LearnerConfig:
             start of each control period instead of letting it act along the
             integration (the model of runs made before session 7, which keep it).
         replan: ``residual``: every iteration also runs the CMA-ES search on
-            the corrected model and keeps whichever policy, that one or the
-            previous one after L-BFGS, has the lower predicted ``J``.
-        replan_select: ``residual`` with ``replan``: ``"predicted"`` picks by
-            the predicted ``J`` (above); ``"sampled"`` also refines the CMA-ES
-            policy by continuation
+            the corrected model, and picks the policy to run by ``replan_select``.
+        replan_select: ``residual`` with ``replan``: ``"predicted"`` keeps
+            whichever policy, the search's after refinement and L-BFGS or the
+            previous one after L-BFGS, has the lower predicted ``J`` (runs made
+            before session 9 keep it); ``"sampled"`` (the default) refines the
+            CMA-ES policy by continuation instead
             (:func:`~simpilco.learners.initial_policy.refine_by_continuation`)
             and picks, among the CMA-ES policy, every stage of the
             continuation and the two L-BFGS results, the one with the lowest
@@ -111,7 +112,7 @@ class LearnerConfig:
     correction: str = "force"
     held_force: bool = False
     replan: bool = True
-    replan_select: str = "predicted"
+    replan_select: str = "sampled"
     plots: bool = True
 
     def __post_init__(self) -> None:
@@ -169,7 +170,12 @@ class LearnerConfig:
         return cls(**{**ADDED_LATER, **data})
 
 
-ADDED_LATER: dict[str, Any] = {"correction": "none", "replan": False, "held_force": True}
+ADDED_LATER: dict[str, Any] = {
+    "correction": "none",
+    "replan": False,
+    "held_force": True,
+    "replan_select": "predicted",
+}
 """Fields added after the first runs, with the value that means "as before"
 (an older ``config.json`` without them resumes as it was made)."""
 

@@ -19,8 +19,11 @@ GP (:class:`~simpilco.learners.residual.ResidualFrame`). By default each
 iteration first fits a force on the actuated coordinates to the data
 (:mod:`~simpilco.learners.correction`), trains the GP on what the corrected
 model leaves, and searches twice: L-BFGS from the previous policy, and
-CMA-ES on the corrected model (refined, then the same L-BFGS). The policy
-with the lower predicted ``J`` is run.
+CMA-ES on the corrected model (refined by continuation, then the same
+L-BFGS). Of those two, the CMA-ES policy and the stages of its
+continuation, the one with the lowest cost over sampled rollouts of the
+corrected model plus the GP's mean is run (``replan_select = "sampled"``;
+``"predicted"``: the lower predicted ``J`` of the two L-BFGS results).
 
 Every real rollout is written to the run directory before anything else
 happens with it. Each random choice is seeded from ``(seed, rollout
