@@ -29,13 +29,12 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import json
-import platform
 import statistics
 import time
 
 import jax
 import numpy as np
+from _output import print_results
 
 import simpilco  # noqa: F401  (float64)
 from simpilco.engine import RBFPolicy, SaturatingCost
@@ -99,18 +98,12 @@ def main() -> None:
                 "cma_long_s": long,
             }
         )
-    print(
-        json.dumps(
-            {
-                "system": args.system,
-                "generations": args.generations,
-                "fits": fits,
-                "machine": f"{platform.processor() or platform.machine()}, {jax.device_count()} "
-                f"{jax.default_backend()} device(s)",
-                "jax": jax.__version__,
-            },
-            indent=1,
-        )
+    print_results(
+        {
+            "system": args.system,
+            "generations": args.generations,
+            "fits": fits,
+        }
     )
 
 

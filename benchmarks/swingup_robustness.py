@@ -30,13 +30,11 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import json
-import platform
 import time
 
-import jax
 import jax.numpy as jnp
 import numpy as np
+from _output import print_results
 
 import simpilco  # noqa: F401  (float64)
 from simpilco.engine import RBFPolicy, SaturatingCost
@@ -142,20 +140,14 @@ def main() -> None:
                 ],
             }
         )
-    print(
-        json.dumps(
-            {
-                "system": args.system,
-                "generations": args.generations,
-                "samples": args.samples,
-                "stage_iterations": args.stage_iterations,
-                "runs": results,
-                "machine": f"{platform.processor() or platform.machine()}, {jax.device_count()} "
-                f"{jax.default_backend()} device(s)",
-                "jax": jax.__version__,
-            },
-            indent=1,
-        )
+    print_results(
+        {
+            "system": args.system,
+            "generations": args.generations,
+            "samples": args.samples,
+            "stage_iterations": args.stage_iterations,
+            "runs": results,
+        }
     )
 
 
