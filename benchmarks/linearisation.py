@@ -153,13 +153,7 @@ def main() -> None:
         run = RunDirectory.open(path)
         config = run.config
         system = get_system(config.system, **config.system_overrides)
-        policy = RBFPolicy(
-            state_dim=system.state_dim,
-            control_dim=system.control_dim,
-            u_max=float(system.u_max),
-            angle_indices=tuple(system.angle_indices),
-            n_centres=run_centres(run, system),
-        )
+        policy = RBFPolicy.for_system(system, run_centres(run, system))
         _, unravel = ravel_pytree(policy.init_params(0, system.init_mean, system.init_cov))
         saturating = SaturatingCost.from_spec(system.cost)
         for name, params, model in _policies(run, system, unravel):

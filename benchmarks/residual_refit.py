@@ -61,13 +61,7 @@ def main() -> None:
 
     system = get_system(args.system)
     angles = tuple(system.angle_indices)
-    policy = RBFPolicy(
-        state_dim=system.state_dim,
-        control_dim=system.control_dim,
-        u_max=float(system.u_max),
-        angle_indices=angles,
-        n_centres=args.centres,
-    )
+    policy = RBFPolicy.for_system(system, args.centres)
     params = policy.init_params(0, system.init_mean, system.init_cov)
     cost = SaturatingCost.from_spec(system.cost)
     n_basis = system.state_dim + len(angles) + system.control_dim + 1

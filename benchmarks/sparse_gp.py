@@ -124,9 +124,7 @@ def main() -> None:
         system = get_system(run.config.system, **run.config.system_overrides)
         n_centres = run_centres(run, system)
     angles = tuple(system.angle_indices)
-    policy = RBFPolicy(
-        system.state_dim, system.control_dim, float(system.u_max), angles, n_centres=n_centres
-    )
+    policy = RBFPolicy.for_system(system, n_centres)
     frame = ModelFrame.real_state(
         system.horizon, system.init_mean, system.init_cov, system.control_dim
     )

@@ -80,17 +80,10 @@ def main() -> None:
     model_system = _exact_band_model(system)
     model = simplified_model(model_system.simplified_step)
     angles = tuple(system.angle_indices)
-    policy = RBFPolicy(
-        state_dim=system.state_dim,
-        control_dim=system.control_dim,
-        u_max=float(system.u_max),
-        angle_indices=angles,
-        n_centres=default_centres(system, "residual"),
-    )
+    policy = RBFPolicy.for_system(system, default_centres(system, "residual"))
     saturating = SaturatingCost.from_spec(system.cost)
     rng = np.random.default_rng(0)
-    spread = np.linalg.cholesky(np.asarray(system.init_cov, dtype=float))
-    starts = system.init_mean + rng.standard_normal((args.samples, system.state_dim)) @ spread.T
+    starts = system.sample_initial_states(rng, args.samples)
     times = system.dt * np.arange(system.horizon + 1)
     frames = {m: ResidualFrame.for_system(model_system, m) for m in ("linearise", "unscented")}
 

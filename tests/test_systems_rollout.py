@@ -8,7 +8,7 @@ import pytest
 from scipy import stats
 
 from simpilco.errors import ConfigError
-from simpilco.systems import Rollout, System, get_system, system_names
+from simpilco.systems import CostSpec, Rollout, System, UserSystem, get_system, system_names
 from simpilco.systems.integrate import jit_rk4_hold_step
 
 
@@ -47,15 +47,37 @@ def test_initial_state_is_drawn_with_the_seeds_generator():
     np.testing.assert_array_equal(given.states[0], [0.0, 2.0])
 
 
-def test_initial_state_distribution_moments():
-    s = get_system("cartpole", init_std=(0.1, 0.2, 0.3, 0.4), init_mean=(1, -1, 0.5, 0))
-    rng = np.random.default_rng(0)
+def _user_system():
+    return UserSystem(
+        name="t", dt=0.1, horizon=5, u_max=1.0, init_mean=(1.0, -1.0, 0.5, 0.0),
+        init_std=(0.1, 0.2, 0.3, 0.4), cost=CostSpec(np.eye(4), np.zeros(4), 0.5, ()),
+        derivative=lambda x, u: x, rollout=lambda policy, seed: None,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: get_system("cartpole", init_std=(0.1, 0.2, 0.3, 0.4), init_mean=(1, -1, 0.5, 0)),
+        _user_system,
+    ],
+    ids=["builtin", "user"],
+)
+def test_initial_state_distribution_moments(make):
+    s = make()
     n = 4000
-    x = np.array([s.sample_initial_state(rng) for _ in range(n)])
+    x = s.sample_initial_states(np.random.default_rng(0), n)
+    assert x.shape == (n, 4)
     std = np.sqrt(np.diag(s.init_cov))
-    # 5 standard errors: mean err std/sqrt(n); std err about std/sqrt(2n).
+    # 5 standard errors: mean err std/sqrt(n); std err about std/sqrt(2n); a
+    # correlation's about 1/sqrt(n).
     assert np.all(np.abs(x.mean(0) - s.init_mean) < 5 * std / np.sqrt(n))
     assert np.all(np.abs(x.std(0, ddof=1) - std) < 5 * std / np.sqrt(2 * n))
+    corr = np.corrcoef(x.T)[np.triu_indices(4, 1)]
+    assert np.all(np.abs(corr) < 5 / np.sqrt(n))
+    # One draw is the first row of a batch drawn with the same generator state.
+    one = s.sample_initial_state(np.random.default_rng(3))
+    np.testing.assert_array_equal(one, s.sample_initial_states(np.random.default_rng(3), 5)[0])
 
 
 def test_controls_are_clipped_and_held():

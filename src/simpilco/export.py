@@ -109,13 +109,7 @@ def run_policy(run: RunDirectory, system, rollout: int | None = None):
             raise RunDirectoryError(f"reference.npz of {run.path} does not fit D, F = {P}, {F}")
         template = RBFParams(jnp.zeros((N, P)), jnp.zeros((N, F)), jnp.zeros((F, P)))
         params = ravel_pytree(template)[1](jnp.asarray(theta))
-    policy = RBFPolicy(
-        state_dim=system.state_dim,
-        control_dim=F,
-        u_max=float(system.u_max),
-        angle_indices=angles,
-        n_centres=int(params.centres.shape[0]),
-    )
+    policy = RBFPolicy.for_system(system, int(params.centres.shape[0]))
     return policy, params, record.index
 
 

@@ -128,6 +128,17 @@ class RBFPolicy(_Policy):
 
     n_centres: int = 10
 
+    @classmethod
+    def for_system(cls, system, n_centres: int) -> RBFPolicy:
+        """The policy of ``system``: its state and control sizes, bound and angles."""
+        return cls(
+            state_dim=system.state_dim,
+            control_dim=system.control_dim,
+            u_max=float(system.u_max),
+            angle_indices=tuple(system.angle_indices),
+            n_centres=n_centres,
+        )
+
     def init_params(self, seed: int, state_mean, state_cov) -> RBFParams:
         """PILCO's initialisation: centres are features of states drawn from
         ``N(state_mean, state_cov)``, targets are ``0.1 N(0, 1)``, lengthscales 1."""

@@ -280,8 +280,7 @@ class _GoalFit:
 def _spread_std(system, rng: np.random.Generator) -> np.ndarray:
     """Per-coordinate spread of 30 random-control simplified-model rollouts."""
     D, F, H, u_max = system.state_dim, system.control_dim, system.horizon, system.u_max
-    std0 = np.sqrt(np.diag(system.init_cov))
-    X0 = system.init_mean + std0 * rng.standard_normal((30, D))
+    X0 = system.sample_initial_states(rng, 30)
     U = rng.uniform(-u_max, u_max, (30, H, F))
     model = simplified_model(system.simplified_step)
     xs = np.asarray(_trajectories(model, jnp.asarray(X0), jnp.asarray(U)))
@@ -357,13 +356,8 @@ def anchored_cma(
 
         return assemble
 
-    std0 = np.sqrt(np.diag(system.init_cov))
-    starts = np.vstack(
-        [system.init_mean, system.init_mean + std0 * rng.standard_normal((n_starts - 1, D))]
-    )
-    checks = np.vstack(
-        [system.init_mean, system.init_mean + std0 * rng.standard_normal((n_check, D))]
-    )
+    starts = np.vstack([system.init_mean, system.sample_initial_states(rng, n_starts - 1)])
+    checks = np.vstack([system.init_mean, system.sample_initial_states(rng, n_check)])
     sat = SaturatingCost.from_spec(system.cost)
     model = simplified_model(system.simplified_step)
 

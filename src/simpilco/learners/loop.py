@@ -211,13 +211,7 @@ class _Learner:
         self.reporter = reporter
         self.angles = tuple(system.angle_indices)
         n_centres = run_centres(run, system)
-        self.policy = RBFPolicy(
-            state_dim=system.state_dim,
-            control_dim=system.control_dim,
-            u_max=float(system.u_max),
-            angle_indices=self.angles,
-            n_centres=n_centres,
-        )
+        self.policy = RBFPolicy.for_system(system, n_centres)
         self.cost = SaturatingCost.from_spec(system.cost)
         self._act = jax.jit(self.policy.__call__)
         self._template = self.policy.init_params(0, system.init_mean, system.init_cov)
@@ -491,12 +485,9 @@ class _Learner:
         names = ["cma", *(f"continuation_{s:g}" for s in CONTINUATION_SCALES), "replan", "warm"]
         flats = np.stack([found.theta, *stages, searched["flat"], warm["flat"]])
         rng = np.random.default_rng(_seed(config.seed, index, "sampled"))
-        system = self.system
-        spread = np.linalg.cholesky(np.asarray(system.init_cov, dtype=float))
-        draws = rng.standard_normal((SAMPLED_STARTS, system.state_dim))
-        starts = system.init_mean + draws @ spread.T
+        starts = self.system.sample_initial_states(rng, SAMPLED_STARTS)
         model = with_gp_mean(model_system.simplified_step, dynamics, self.angles)
-        costs = sampled_costs(model, system, self.policy, flats, starts)
+        costs = sampled_costs(model, self.system, self.policy, flats, starts)
         best = int(np.argmin(costs))
         chosen = names[best]
         if chosen == "replan":

@@ -405,9 +405,13 @@ class UserSystem:
         cov.setflags(write=False)
         return cov
 
+    def sample_initial_states(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """``(n, D)`` independent draws from ``N(init_mean, init_cov)``."""
+        return self.init_mean + self.init_std * rng.standard_normal((n, self.state_dim))
+
     def sample_initial_state(self, rng: np.random.Generator) -> np.ndarray:
         """One draw from ``N(init_mean, init_cov)``."""
-        return self.init_mean + self.init_std * rng.standard_normal(self.state_dim)
+        return self.sample_initial_states(rng, 1)[0]
 
     def tip(self, states) -> np.ndarray:
         """The cost's "tip" ``M z`` (N, P) of states (N, D)."""

@@ -140,10 +140,14 @@ class System:
         goal[list(self.angle_indices)] = np.pi
         return _readonly(goal)
 
+    def sample_initial_states(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """``(n, D)`` independent draws from ``N(init_mean, init_cov)`` (diagonal)."""
+        std = np.sqrt(np.diag(self.init_cov))
+        return self.init_mean + std * rng.standard_normal((n, self.state_dim))
+
     def sample_initial_state(self, rng: np.random.Generator) -> np.ndarray:
         """One draw from ``N(init_mean, init_cov)``."""
-        std = np.sqrt(np.diag(self.init_cov))
-        return self.init_mean + std * rng.standard_normal(self.state_dim)
+        return self.sample_initial_states(rng, 1)[0]
 
     # ---- cost and success ----------------------------------------------------
     @cached_property
