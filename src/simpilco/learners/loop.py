@@ -111,7 +111,8 @@ def default_centres(system: System, learner: str = "pilco") -> int:
     Measured on cart-poles: ``pilco`` on ``cartpole`` succeeded in 5 of 5
     seeds with 100 centres and 2 of 5 with 10; ``residual`` on
     ``cartpole-band/k25`` (seeds 0, 1) in 2 of 2 after 9 rollouts with 100
-    and 1 of 2 with 20. ``difference`` keeps 20 (not measured with more).
+    and 1 of 2 with 20. ``difference`` keeps 20: with 100 it succeeded
+    there in 0 of 2 as well (session 5).
     The anchored CMA-ES of ``difference`` and ``residual`` fits half of the
     centres to the goal LQR and searches the rest
     (:mod:`simpilco.learners.initial_policy`).
