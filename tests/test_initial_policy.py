@@ -18,20 +18,10 @@ from simpilco.learners.initial_policy import (
 from simpilco.systems import get_system
 
 
-def _policy(system, n_centres):
-    return RBFPolicy(
-        state_dim=system.state_dim,
-        control_dim=system.control_dim,
-        u_max=float(system.u_max),
-        angle_indices=tuple(system.angle_indices),
-        n_centres=n_centres,
-    )
-
-
 @pytest.fixture(scope="module")
 def anchored():
     system = get_system("cartpole")
-    policy = _policy(system, 20)
+    policy = RBFPolicy.for_system(system, 20)
     # A budget far too small to learn a swing-up: whatever balances comes from the anchoring.
     found = anchored_cma(system, policy, seed=3, sigma=1.0, popsize=8, generations=4, runs=2)
     return system, policy, found
@@ -74,7 +64,7 @@ def test_search_reports_its_effort_and_reference(anchored):
 
 def test_plain_search_is_deterministic_and_lowers_the_cost():
     system = get_system("pendulum")
-    policy = _policy(system, 5)
+    policy = RBFPolicy.for_system(system, 5)
     start = policy.init_params(0, system.init_mean, system.init_cov)
     runs = [
         plain_cma(system, policy, start, seed=1, sigma=0.5, popsize=8, generations=6)
@@ -92,7 +82,7 @@ def test_refinement_lowers_the_propagated_cost_and_keeps_its_reference():
     J_f falls, the reported J_f is J_f of the returned theta (recomputed), and
     the reference is the returned theta's deterministic simplified rollout."""
     system = get_system("pendulum", duration=1.5)
-    policy = _policy(system, 5)
+    policy = RBFPolicy.for_system(system, 5)
     start = policy.init_params(0, system.init_mean, system.init_cov)
     found = plain_cma(system, policy, start, seed=1, sigma=0.5, popsize=8, generations=3)
     refined = refine_under_propagation(system, policy, found, iterations=15)
@@ -122,7 +112,7 @@ def test_refinement_lowers_the_propagated_cost_and_keeps_its_reference():
 def test_sampled_costs_average_rollouts_written_out_step_by_step():
     """The batched estimate against a plain Python loop of policy and model."""
     system = get_system("pendulum", duration=1.0)
-    policy = _policy(system, 4)
+    policy = RBFPolicy.for_system(system, 4)
     inits = [policy.init_params(k, system.init_mean, system.init_cov) for k in range(3)]
     flats = [np.asarray(jax.flatten_util.ravel_pytree(p)[0]) for p in inits]
     _, unravel = jax.flatten_util.ravel_pytree(inits[0])
@@ -145,7 +135,7 @@ def test_continuation_stages_never_raise_their_own_propagated_cost():
     """Each stage keeps its start unless L-BFGS lowered J_f under its own ``s S_0``;
     the last stage (``s = 1``) is then no worse than its start under ``S_0``."""
     system = get_system("pendulum", duration=1.5)
-    policy = _policy(system, 5)
+    policy = RBFPolicy.for_system(system, 5)
     start = policy.init_params(0, system.init_mean, system.init_cov)
     theta = np.asarray(jax.flatten_util.ravel_pytree(start)[0])
     scales = (0.01, 0.3, 1.0)
