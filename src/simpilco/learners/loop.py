@@ -293,10 +293,13 @@ class _Learner:
         gp_seconds = self.reporter.end()
 
         self.reporter.begin(f"rollout {index}: policy optimisation")
+        clock = time.perf_counter()
         best, opt = self._optimise(frame, dynamics, params, index)
         replan = {}
         if correction is not None and self.config.replan:
+            warm_seconds = time.perf_counter() - clock
             best, replan = self._replan(frame, dynamics, model_system, index, best)
+            replan["seconds_lbfgs_warm"] = warm_seconds
         params = self._unravel(jnp.asarray(best["flat"]))
         prediction = best["prediction"]
         policy_seconds = self.reporter.end()
@@ -430,7 +433,11 @@ class _Learner:
     def _replan(self, frame, dynamics, model_system, index: int, warm: dict) -> tuple[dict, dict]:
         """CMA-ES on the corrected model, refined, then L-BFGS; the better of it and ``warm``.
 
-        Returns the chosen :meth:`_optimise` result and the metrics of the comparison.
+        Returns the chosen :meth:`_optimise` result and the metrics of the
+        comparison; with ``replan_select = "sampled"`` they include the
+        seconds of each part of the search (``cma_seconds``,
+        ``seconds_continuation``, ``seconds_lbfgs_replan``, ``seconds_sampled``;
+        :meth:`_iteration` adds ``seconds_lbfgs_warm``).
         """
         # A new search on the corrected model: after the first rollout it
         # swung up the band cart-pole where L-BFGS from the previous policy
@@ -471,6 +478,7 @@ class _Learner:
         corrected simplified model plus the GP's mean, score them instead.
         """
         config = self.config
+        clock = time.perf_counter()
         self.reporter.update("refining the CMA-ES policy by continuation")
         stages = refine_by_continuation(
             model_system,
@@ -481,14 +489,19 @@ class _Learner:
             seed=_seed(config.seed, index, "refine"),
             callback=lambda it, J: self.reporter.update(f"iteration {it}, J = {J:.3f}"),
         )
+        record["seconds_continuation"] = time.perf_counter() - clock
+        clock = time.perf_counter()
         self.reporter.update("L-BFGS from the continued policy")
         searched, _ = self._optimise(frame, dynamics, self._unravel(jnp.asarray(stages[-1])), index)
+        record["seconds_lbfgs_replan"] = time.perf_counter() - clock
+        clock = time.perf_counter()
         names = ["cma", *(f"continuation_{s:g}" for s in CONTINUATION_SCALES), "replan", "warm"]
         flats = np.stack([found.theta, *stages, searched["flat"], warm["flat"]])
         rng = np.random.default_rng(_seed(config.seed, index, "sampled"))
         starts = self.system.sample_initial_states(rng, SAMPLED_STARTS)
         model = with_gp_mean(model_system.simplified_step, dynamics, self.angles)
         costs = sampled_costs(model, self.system, self.policy, flats, starts)
+        record["seconds_sampled"] = time.perf_counter() - clock
         best = int(np.argmin(costs))
         chosen = names[best]
         if chosen == "replan":
