@@ -422,7 +422,12 @@ def test_report_tables_targets_csv_and_figures(tmp_path):
                         "command": settings.command(),
                         "machine": runner_module.machine_info(),
                         "settings": settings.to_dict(),
-                    }
+                    },
+                    {  # resumed with one worker and a longer wall budget
+                        "command": "resumed",
+                        "machine": runner_module.machine_info(),
+                        "settings": {**settings.to_dict(), "workers": 1, "wall_budget": 9000.0},
+                    },
                 ],
             }
         )
@@ -441,6 +446,8 @@ def test_report_tables_targets_csv_and_figures(tmp_path):
     assert "**PARTIAL RESULTS: 9 of 54 runs finished.**" in report
     assert settings.command() in report
     assert "Machine (where the last command ran)" in report
+    assert "Runs at once: 2, then 1 (" in report
+    assert f"cart-poles, {settings.wall_budget:g} s, then 9000 s of wall-clock time." in report
     # the thesis' table for k100 beside ours (wall: 2 x 50, 2 x 51, 3 x 52 s)
     assert "| Our Algorithm (thesis, one run) | 2 | 212 s |" in report
     assert "| PILCO (thesis, one run) | 6 | 1306 s |" in report

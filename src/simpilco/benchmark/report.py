@@ -493,6 +493,19 @@ def _failures(by_learner: dict[str, list[RunData]]) -> list[str]:
     return lines
 
 
+def _in_turn(settings: dict[str, Any], invocations: list[dict], key: str, unit: str) -> str:
+    """``settings[key]``, or its values command by command where the commands differed.
+
+    A directory resumed with other workers or budgets ran its runs under
+    each in turn; the report names them all, in order ("2100 s, then 7200 s").
+    """
+    seen = [i["settings"][key] for i in invocations if key in i.get("settings", {})]
+    distinct = list(dict.fromkeys(seen)) or [settings.get(key, "?")]
+    return ", then ".join(
+        f"{v:g}{unit}" if isinstance(v, float) else f"{v}{unit}" for v in distinct
+    )
+
+
 def _machine_lines(settings: dict[str, Any] | None) -> list[str]:
     invocations = (settings or {}).get("invocations") or []
     if invocations:
@@ -540,12 +553,16 @@ def _header(settings: dict[str, Any] | None, runs: list[RunData], planned: int |
         lines += [f"    {command}" for command in dict.fromkeys(i["command"] for i in invocations)]
         lines += [""]
     if settings:
-        workers = settings.get("workers", "?")
+
+        def values(key: str, unit: str = "") -> str:
+            return _in_turn(settings, invocations, key, unit)
+
         lines += [
-            f"Runs at once: {workers} (each run's wall time was measured while up to {workers} "
-            f"runs shared the machine). Per-run budgets: {settings.get('max_rollouts_pendulum')} "
-            f"real rollouts for pendulums, {settings.get('max_rollouts_cartpole')} for "
-            f"cart-poles, {settings.get('wall_budget', 0):g} s of wall-clock time.",
+            f"Runs at once: {values('workers')} (a run's wall time was measured with that many "
+            "runs sharing the machine). Per-run budgets: "
+            f"{values('max_rollouts_pendulum')} real rollouts for pendulums, "
+            f"{values('max_rollouts_cartpole')} for cart-poles, "
+            f"{values('wall_budget', ' s')} of wall-clock time.",
             "",
         ]
     return lines + _machine_lines(settings) + [""]
