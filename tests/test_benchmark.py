@@ -395,6 +395,17 @@ def test_a_failing_run_is_reported_and_the_suite_goes_on(tmp_path, monkeypatch, 
 # ---- the report ---------------------------------------------------------------------------
 
 
+def test_report_of_learners_without_targets_says_so_instead_of_an_empty_table(tmp_path):
+    out = tmp_path / "bench"
+    k50 = "cartpole-band/k50"
+    fake_run(run_path(out, "pilco", k50, 0), "pilco", k50, 0, to_success=5, rollouts=5,
+             max_rollouts=25)  # fmt: skip
+    write_report(out)
+    report = (out / "report.md").read_text()
+    assert "The issues' targets concern none of the learners run here." in report
+    assert "| configuration | target | measured | met |" not in report
+
+
 def test_report_tables_targets_csv_and_figures(tmp_path):
     out = tmp_path / "b"
     settings = BenchmarkSettings.resolve("thesis", seeds=3, out=out, workers=2)

@@ -569,25 +569,20 @@ def _header(settings: dict[str, Any] | None, runs: list[RunData], planned: int |
 
 
 def _targets_section(sections: dict[str, dict[str, list[RunData]]]) -> list[str]:
-    lines = [
-        "## Targets",
-        "",
-        "| configuration | target | measured | met |",
-        "| --- | --- | --- | --- |",
-    ]
-    missed = []
+    rows, missed = [], []
     for system, by_learner in sections.items():
         for target, measured, met in targets(system, by_learner):
             verdict = {True: "yes", False: "**MISSED**", None: "not measured"}[met]
-            lines.append(f"| {system} | {target} | {measured} | {verdict} |")
+            rows.append(f"| {system} | {target} | {measured} | {verdict} |")
             if met is False:
                 missed.append(f"- {system}: {target}; measured {measured}.")
-    lines.append("")
+    lines = ["## Targets", ""]
+    if not rows:  # e.g. pilco alone: the issues set no target for it
+        return lines + ["The issues' targets concern none of the learners run here.", ""]
+    lines += ["| configuration | target | measured | met |", "| --- | --- | --- | --- |", *rows, ""]
     if missed:
-        lines += [f"Missed targets ({len(missed)}):", "", *missed, ""]
-    elif len(lines) > 5:
-        lines += ["Every target measured here is met.", ""]
-    return lines
+        return lines + [f"Missed targets ({len(missed)}):", "", *missed, ""]
+    return lines + ["Every target measured here is met.", ""]
 
 
 def _representative_section(
