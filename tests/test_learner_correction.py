@@ -165,8 +165,9 @@ def test_sampled_replan_runs_the_candidate_with_the_lowest_sampled_cost(tmp_path
     assert list(replan["sampled_costs"]) == names
     assert replan["chosen"] == min(names, key=replan["sampled_costs"].get)
     assert lines[1]["predicted_J"] == replan["J_chosen"]
-    parts = ["lbfgs_warm", "cma", "continuation", "lbfgs_replan", "sampled"]
-    seconds = [replan[f"{p}_seconds" if p == "cma" else f"seconds_{p}"] for p in parts]
+    parts = ["seconds_lbfgs_warm", "cma_seconds", "seconds_continuation", "seconds_lbfgs_replan",
+             "seconds_sampled"]  # fmt: skip
+    seconds = [replan[key] for key in parts]
     assert min(seconds) > 0
     assert sum(seconds) <= lines[1]["seconds_policy"]  # the parts of the policy search
     with np.load(out / "policies" / "policy_001.npz") as z:
