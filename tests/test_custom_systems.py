@@ -13,7 +13,7 @@ import json
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from tiny_budgets import BUDGET_ARGS
+from tiny_budgets import CMA_BUDGET_ARGS
 
 from simpilco.cli import main
 from simpilco.errors import ConfigError
@@ -64,7 +64,7 @@ def make_system(stiffness=4.0, horizon=10):
     )
 """
 
-TINY_CLI = [*BUDGET_ARGS, "--quiet"]  # a user system has no duration to shorten
+TINY_CLI = [*CMA_BUDGET_ARGS, "--quiet"]  # a user system has no duration to shorten
 
 
 @pytest.fixture

@@ -93,7 +93,7 @@ def test_evaluator_rejects_another_formula(tmp_path):
 
 def _fake_run(tmp_path):
     """A run directory of the built-in pendulum with one optimised-policy rollout."""
-    config = LearnerConfig(learner="pilco", system="pendulum", max_rollouts=3, plots=False)
+    config = LearnerConfig.build(learner="pilco", system="pendulum", max_rollouts=3, plots=False)
     run = RunDirectory.create(tmp_path / "run", config, {"name": "pendulum"})
     policy, params = _random_policy(2, 1, (1,), 20, seed=3)
     H = 40
@@ -121,7 +121,7 @@ def test_export_command_writes_the_policy_of_a_run(tmp_path, capsys):
 def test_export_of_a_run_without_a_policy_is_a_clear_error(tmp_path):
     from simpilco.errors import ConfigError
 
-    config = LearnerConfig(learner="pilco", system="pendulum", max_rollouts=3, plots=False)
+    config = LearnerConfig.build(learner="pilco", system="pendulum", max_rollouts=3, plots=False)
     RunDirectory.create(tmp_path / "run", config, {})
     with pytest.raises(ConfigError, match="no rollout of a learned policy"):
         export_run(tmp_path / "run", tmp_path / "p.npz")

@@ -9,7 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from tiny_budgets import TINY
+from tiny_budgets import TINY_CMA
 
 from simpilco.errors import ConfigError
 from simpilco.learners import LearnerConfig, learn, resume
@@ -142,7 +142,7 @@ def test_corrected_models_of_one_system_differ_only_in_their_traced_weights():
 
 def test_residual_iteration_records_the_force_and_the_replanned_search(tmp_path):
     out = tmp_path / "run"
-    options = {**TINY, "confirm_rollouts": 1, "replan_select": "predicted"}
+    options = {**TINY_CMA, "confirm_rollouts": 1, "replan_select": "predicted"}
     learn("pendulum-spring/k100", "residual", 0, out, max_rollouts=2, **options)
     lines = [json.loads(s) for s in (out / "metrics.jsonl").read_text().splitlines()]
     it = lines[1]
@@ -157,7 +157,7 @@ def test_residual_iteration_records_the_force_and_the_replanned_search(tmp_path)
 
 def test_sampled_replan_runs_the_candidate_with_the_lowest_sampled_cost(tmp_path):
     out = tmp_path / "run"
-    options = {**TINY, "confirm_rollouts": 1}  # replan_select left at its default, "sampled"
+    options = {**TINY_CMA, "confirm_rollouts": 1}  # replan_select left at its default, "sampled"
     learn("pendulum-spring/k100", "residual", 0, out, max_rollouts=2, **options)
     lines = [json.loads(s) for s in (out / "metrics.jsonl").read_text().splitlines()]
     replan = lines[1]["replan"]
@@ -176,29 +176,33 @@ def test_sampled_replan_runs_the_candidate_with_the_lowest_sampled_cost(tmp_path
 
 def test_correction_options_are_checked_and_older_runs_keep_their_model():
     with pytest.raises(ConfigError, match="replan_select must be one of predicted, sampled"):
-        LearnerConfig(learner="residual", replan_select="best")
+        LearnerConfig.build(learner="residual", replan_select="best")
     with pytest.raises(ConfigError, match="correction must be one of force, none"):
-        LearnerConfig(learner="residual", correction="spring")
+        LearnerConfig.build(learner="residual", correction="spring")
     with pytest.raises(ConfigError, match="replan must be true or false"):
-        LearnerConfig(learner="residual", replan="yes")
+        LearnerConfig.build(learner="residual", replan="yes")
     with pytest.raises(ConfigError, match="held_force must be true or false"):
-        LearnerConfig(learner="residual", held_force=1)
-    old = LearnerConfig.from_dict({"learner": "residual"})  # a config.json of session 5
+        LearnerConfig.build(learner="residual", held_force=1)
+    # config.json files of version 0.1.0 written before each option existed
+    old = LearnerConfig.from_dict({"learner": "residual"}).options
     assert (old.correction, old.replan) == ("none", False)
-    session6 = LearnerConfig.from_dict({"learner": "residual", "correction": "force"})
-    assert session6.held_force
-    session8 = LearnerConfig.from_dict({"learner": "residual", "held_force": False})
-    assert session8.replan_select == "predicted"
-    assert (LearnerConfig().correction, LearnerConfig().replan) == ("force", True)
-    assert not LearnerConfig().held_force
-    assert LearnerConfig().replan_select == "sampled"
+    with_force = LearnerConfig.from_dict({"learner": "residual", "correction": "force"}).options
+    assert with_force.held_force
+    unheld = LearnerConfig.from_dict({"learner": "residual", "held_force": False}).options
+    assert unheld.replan_select == "predicted"
+    default = LearnerConfig.build(learner="residual").options
+    assert (default.correction, default.replan) == ("force", True)
+    assert not default.held_force
+    assert default.replan_select == "sampled"
 
 
 def test_residual_with_the_force_resumes_to_the_same_result(tmp_path):
     """A run stopped after its first rollout and resumed fits the same force and
     runs the same policy as an uninterrupted one."""
-    a = learn("pendulum-spring/k100", "residual", 1, tmp_path / "a", **{**TINY, "max_rollouts": 2})
-    learn("pendulum-spring/k100", "residual", 1, tmp_path / "b", **{**TINY, "max_rollouts": 1})
+    a = learn(
+        "pendulum-spring/k100", "residual", 1, tmp_path / "a", **{**TINY_CMA, "max_rollouts": 2}
+    )
+    learn("pendulum-spring/k100", "residual", 1, tmp_path / "b", **{**TINY_CMA, "max_rollouts": 1})
     b = resume(tmp_path / "b", quiet=True, max_rollouts=2)
     name = "policies/policy_001.npz"
     with np.load(a.run_dir / name) as x, np.load(b.run_dir / name) as y:

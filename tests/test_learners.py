@@ -18,12 +18,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tiny_budgets import BUDGET_ARGS, TINY
+from tiny_budgets import BUDGET_ARGS, TINY, TINY_CMA
 
 from simpilco.cli import main
 from simpilco.errors import ConfigError
 from simpilco.learners import LearnerConfig, RunDirectory, learn, resume
-from simpilco.learners.loop import gp_padding, run_centres
+from simpilco.learners.loop import run_centres
+from simpilco.learners.model_fit import gp_padding
 from simpilco.systems import System, get_system
 
 TINY_CLI = ["--set", "duration=1.0", *BUDGET_ARGS]
@@ -63,7 +64,7 @@ def test_gp_padding_rounds_up_to_whole_rollouts_then_coarser():
 def test_difference_run_writes_every_record(tmp_path):
     out = tmp_path / "run"
     result = learn("pendulum-spring/k100", "difference", 0, out, max_rollouts=2, **{
-        **TINY, "plots": True})  # fmt: skip
+        **TINY_CMA, "plots": True})  # fmt: skip
     assert (out / "config.json").is_file()
     config = json.loads((out / "config.json").read_text())
     assert config["learner"]["learner"] == "difference"
@@ -74,7 +75,7 @@ def test_difference_run_writes_every_record(tmp_path):
     lines = [json.loads(s) for s in (out / "metrics.jsonl").read_text().splitlines()]
     assert [m["rollout"] for m in lines] == list(range(result.summary["rollouts"]))
     assert lines[0]["kind"] == "initial" and "cma_generations" in lines[0]
-    assert 0 < lines[0]["refine_iterations"] <= TINY["cma_refine_iterations"]
+    assert 0 < lines[0]["refine_iterations"] <= TINY_CMA["cma_refine_iterations"]
     assert lines[0]["refine_J_after"] <= lines[0]["refine_J_before"]
     summary = json.loads((out / "summary.json").read_text())
     assert REQUIRED_SUMMARY <= set(summary)
@@ -105,16 +106,16 @@ def test_same_seed_same_results(tmp_path):
 
 
 def test_later_gp_fits_start_from_the_previous_optimum(tmp_path, monkeypatch):
-    import simpilco.learners.loop as loop
+    import simpilco.learners.model_fit as model_fit
 
     starts = []
-    original = loop.fit_gp
+    original = model_fit.fit_gp
 
     def recording(*args, **kwargs):
         starts.append(kwargs.get("start"))
         return original(*args, **kwargs)
 
-    monkeypatch.setattr(loop, "fit_gp", recording)
+    monkeypatch.setattr(model_fit, "fit_gp", recording)
     out = tmp_path / "run"
     learn("pendulum", "pilco", 5, out, max_rollouts=3, **TINY)
     assert len(starts) == 2 and starts[0] is None
@@ -128,16 +129,16 @@ def test_sparse_gp_takes_over_past_the_inducing_size(tmp_path, monkeypatch):
     training points; inputs dtheta, sin, cos, u), every policy is optimised
     on the FITC posterior of the inducing inputs saved with it; with 25, the
     first (20 points) on the exact GP."""
-    import simpilco.learners.loop as loop
+    import simpilco.learners.model_fit as model_fit
 
     used = []
-    original = loop.fitc_posterior
+    original = model_fit.fitc_posterior
 
     def recording(data, hyper, inducing):
         used.append(np.asarray(inducing))
         return original(data, hyper, inducing)
 
-    monkeypatch.setattr(loop, "fitc_posterior", recording)
+    monkeypatch.setattr(model_fit, "fitc_posterior", recording)
     out = tmp_path / "sparse"
     learn(
         "pendulum", "pilco", 5, out, max_rollouts=4, initial_rollouts=2, inducing_inputs=15, **TINY
@@ -164,22 +165,22 @@ def test_difference_with_reference_inputs_trains_on_them(tmp_path, monkeypatch):
     """``reference_inputs``: the GP's inputs are the thesis' (dtheta, sin, cos, u
     for the pendulum) followed by the reference state's features; the
     propagation is told so. Other learners refuse the option."""
-    import simpilco.learners.loop as loop
+    import simpilco.learners.model_fit as model_fit
 
     widths = []
-    original = loop.fit_gp
+    original = model_fit.fit_gp
 
     def recording(inputs, targets, **kwargs):
         widths.append(np.asarray(inputs).shape[1])
         return original(inputs, targets, **kwargs)
 
-    monkeypatch.setattr(loop, "fit_gp", recording)
+    monkeypatch.setattr(model_fit, "fit_gp", recording)
     out = tmp_path / "run"
-    learn("pendulum", "difference", 2, out, max_rollouts=2, reference_inputs=True, **TINY)
+    learn("pendulum", "difference", 2, out, max_rollouts=2, reference_inputs=True, **TINY_CMA)
     assert widths == [4 + 3]
-    assert RunDirectory.open(out).config.reference_inputs is True
+    assert RunDirectory.open(out).config.options.reference_inputs is True
     with pytest.raises(ConfigError, match="reference_inputs applies to the difference learner"):
-        LearnerConfig(learner="residual", reference_inputs=True)
+        LearnerConfig.build(learner="residual", reference_inputs=True)
 
 
 def test_a_new_run_records_the_defaults_it_resolved(tmp_path):
@@ -210,7 +211,7 @@ def test_resume_of_a_run_made_before_the_defaults_were_recorded_keeps_its_policy
         assert saved["centres"].shape[0] == 4
     # a difference run with only its initial rollout: the size comes from reference.npz
     out = tmp_path / "difference"
-    learn("cartpole", "difference", 2, out, max_rollouts=1, **TINY)
+    learn("cartpole", "difference", 2, out, max_rollouts=1, **TINY_CMA)
     _as_if_made_before_n_centres_was_recorded(out)
     assert run_centres(RunDirectory.open(out), get_system("cartpole")) == 4
 
@@ -222,11 +223,11 @@ def test_resume_of_a_run_made_before_the_defaults_were_recorded_keeps_its_policy
 _SLOW_OPTIMISATION = """
 import signal, sys, time
 signal.signal(signal.SIGINT, signal.default_int_handler)
-import simpilco.learners.loop as loop
-original = loop.lbfgs
+import simpilco.learners.policy_search as policy_search
+original = policy_search.lbfgs
 def slow(value_and_grad, x0, **kw):
     return original(lambda x: (time.sleep(0.5), value_and_grad(x))[1], x0, **kw)
-loop.lbfgs = slow
+policy_search.lbfgs = slow
 from simpilco.cli import main
 sys.exit(main(sys.argv[1:]))
 """
@@ -382,11 +383,11 @@ def test_resume_refuses_corrupt_or_foreign_directories(tmp_path, capsys, content
 
 def test_residual_moments_must_be_a_known_method():
     with pytest.raises(ConfigError, match="residual_moments must be one of linearise, unscented"):
-        LearnerConfig(learner="residual", residual_moments="sigma-points")
+        LearnerConfig.build(learner="residual", residual_moments="sigma-points")
 
 
 def test_config_round_trips_and_rejects_unknown_fields():
-    config = LearnerConfig(learner="pilco", max_rollouts=4, system_overrides={"k": 1.0})
+    config = LearnerConfig.build(learner="pilco", max_rollouts=4, system_overrides={"k": 1.0})
     assert LearnerConfig.from_dict(config.to_dict()) == config
     with pytest.raises(ValueError, match="unknown learner configuration field"):
         LearnerConfig.from_dict({**config.to_dict(), "colour": "red"})

@@ -65,7 +65,7 @@ def learn(
 
     Args:
         system: a named system (see ``simpilco systems``).
-        learner: ``"difference"`` (the thesis method) or ``"pilco"``.
+        learner: ``"pilco"``, ``"difference"`` (the thesis method) or ``"residual"``.
         seed: seed of every random choice.
         out: run directory (must not exist or be empty); default
             ``runs/<learner>-<system>-seed<seed>-<time>``.
@@ -75,8 +75,10 @@ def learn(
             (resumable) when it returns true, e.g. at a wall-clock deadline.
         heartbeat: called on every progress event (stage start and end, each
             optimiser iteration), e.g. to tell a watchdog the run is alive.
-        **options: any other :class:`~simpilco.learners.config.LearnerConfig` field
-            (``max_rollouts``, ``policy_iterations``, ...).
+        **options: any other option by its flat name (``max_rollouts``,
+            ``policy_iterations``, ``cma_generations``, ...; ``simpilco learn --help``
+            lists them): a shared field of :class:`~simpilco.learners.config.LearnerConfig`
+            or an option of the learner's record (:mod:`simpilco.learners.options`).
 
     Returns:
         :class:`~simpilco.learners.loop.LearningResult`; its ``summary`` is
@@ -86,8 +88,8 @@ def learn(
         >>> result = learn("pendulum-spring/k100", "difference", seed=0, out="runs/demo")
         >>> result.success, result.rollouts_to_success  # doctest: +SKIP
     """
-    config = LearnerConfig(
-        learner=learner,
+    config = LearnerConfig.build(
+        learner,
         system=system,
         system_overrides=dict(system_overrides or {}),
         seed=seed,

@@ -1,14 +1,16 @@
-"""Policy search: CMA-ES on the simplified model, L-BFGS on the GP's expected return."""
+"""The optimisers of the policy search: L-BFGS (scipy) on pytrees, CMA-ES (pycma) on vectors."""
 
 from __future__ import annotations
 
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import cma
 import numpy as np
 import scipy.optimize
+from jax.flatten_util import ravel_pytree
 from threadpoolctl import threadpool_limits
 
 __all__ = ["OptimisationResult", "lbfgs", "cmaes"]
@@ -19,7 +21,8 @@ class OptimisationResult:
     """Best point found and what it cost.
 
     Attributes:
-        x: best parameters (flat).
+        x: best parameters (for :func:`lbfgs` the pytree it started from, for
+            :func:`cmaes` a vector).
         value: objective at ``x``.
         iterations: L-BFGS iterations or CMA-ES generations used.
         evaluations: objective evaluations.
@@ -27,7 +30,7 @@ class OptimisationResult:
         message: the optimiser's stopping reason.
     """
 
-    x: np.ndarray
+    x: Any
     value: float
     iterations: int
     evaluations: int
@@ -36,8 +39,8 @@ class OptimisationResult:
 
 
 def lbfgs(
-    value_and_grad: Callable[[np.ndarray], tuple[float, np.ndarray]],
-    x0: np.ndarray,
+    value_and_grad: Callable[[Any], tuple[float, Any]],
+    x0: Any,
     *,
     max_iterations: int,
     restarts: int,
@@ -46,6 +49,11 @@ def lbfgs(
 ) -> OptimisationResult:
     """Minimise with L-BFGS(-B); restart from a perturbed best point when the line search stalls.
 
+    ``x0`` is any pytree of arrays (a policy's parameters) and
+    ``value_and_grad(x) -> (f, df/dx)`` takes and returns that pytree; the
+    search runs on the flat vector of its leaves (``ravel_pytree``) and
+    returns the best point as a pytree again.
+
     A stall (scipy's ``ABNORMAL_TERMINATION_IN_LNSRCH``, typical when the
     gradient is only accurate to round-off) restarts from the best point
     plus ``1e-2 * max(1, |x|)`` Gaussian noise, within the remaining
@@ -53,14 +61,15 @@ def lbfgs(
     Non-finite objective values are treated as ``+inf``.
     """
     rng = np.random.default_rng(seed)
-    best_x, best_f = np.array(x0, dtype=float), np.inf
+    flat0, unravel = ravel_pytree(x0)
+    best_x, best_f = np.array(flat0, dtype=float), np.inf
     state = {"evals": 0, "iter": 0}
 
     def fun(x):
         state["evals"] += 1
-        f, g = value_and_grad(x)
+        f, g = value_and_grad(unravel(x))
         f = float(f)
-        g = np.asarray(g, dtype=float)
+        g = np.asarray(ravel_pytree(g)[0], dtype=float)
         if not (np.isfinite(f) and np.all(np.isfinite(g))):
             return np.inf, np.zeros_like(x)
         return f, g
@@ -90,7 +99,9 @@ def lbfgs(
         x = best_x + 1e-2 * np.maximum(1.0, np.abs(best_x)) * rng.standard_normal(best_x.shape)
     if not np.isfinite(best_f):
         best_f = float(fun(best_x)[0])
-    return OptimisationResult(best_x, best_f, state["iter"], state["evals"], used_restarts, message)
+    return OptimisationResult(
+        unravel(best_x), best_f, state["iter"], state["evals"], used_restarts, message
+    )
 
 
 def cmaes(

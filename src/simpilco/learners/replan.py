@@ -1,0 +1,140 @@
+"""``residual``'s replanned policy search: a new CMA-ES search on each corrected model.
+
+After the first rollout, L-BFGS from the previous policy stayed at
+``J = 36`` of 40 on the band cart-pole, where a new CMA-ES search on the
+corrected model swung it up (``docs/notes/residual-correction.md``). Each
+iteration therefore also searches afresh and picks one of the two:
+
+* ``replan_select = "predicted"``: the CMA-ES policy refined under the
+  corrected model's propagation, then L-BFGS with the GP; the lower
+  predicted ``J`` of it and of L-BFGS from the previous policy;
+* ``replan_select = "sampled"``: the CMA-ES policy refined by continuation
+  (:func:`~simpilco.learners.initial_policy.refine_by_continuation`), then
+  L-BFGS with the GP; among the CMA-ES policy, every stage of the
+  continuation and the two L-BFGS results, the one with the lowest mean cost
+  over sampled rollouts of the corrected model plus the GP's mean
+  (:func:`~simpilco.learners.residual.with_gp_mean`). The Gaussian
+  propagation cannot tell these candidates apart on ``cartpole-band/k50``:
+  it puts a CMA-ES swing-up at ``J = 38`` of 40 where its sampled rollouts
+  cost 17.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+from jax.flatten_util import ravel_pytree
+
+from simpilco.learners.cma_start import cma_search, refine
+from simpilco.learners.context import LearningContext
+from simpilco.learners.initial_policy import (
+    CONTINUATION_SCALES,
+    InitialPolicy,
+    refine_by_continuation,
+    sampled_costs,
+)
+from simpilco.learners.policy_search import SearchResult, evaluate, lbfgs_search
+from simpilco.learners.residual import with_gp_mean
+
+__all__ = ["SAMPLED_STARTS", "replan"]
+
+SAMPLED_STARTS = 100
+"""Initial states of the sampled rollouts that ``replan_select = "sampled"`` scores with."""
+
+
+def replan(
+    ctx: LearningContext, learned, dynamics, warm: SearchResult, index: int
+) -> tuple[SearchResult, dict[str, Any]]:
+    """CMA-ES on the corrected model, refined, then L-BFGS; the better of it and ``warm``.
+
+    Returns the chosen result and the metrics of the comparison; with
+    ``replan_select = "sampled"`` they include the seconds of each part of
+    the search (``cma_seconds``, ``seconds_continuation``,
+    ``seconds_lbfgs_replan``, ``seconds_sampled``).
+    """
+    options = ctx.config.options
+    ctx.reporter.update("CMA-ES on the corrected model")
+    found = cma_search(ctx, options.cma, learned.system, index)
+    record = {
+        "cma_cost": found.cost,
+        "cma_generations": found.generations,
+        "cma_seconds": found.seconds,
+    }
+    if options.replan_select == "sampled":
+        return _sampled(ctx, learned, dynamics, warm, found, record, index)
+    if options.cma.refine_iterations > 0:
+        refined = refine(ctx, options.cma, learned.system, found, index, options.residual_moments)
+        found = refined.policy
+        # J of the corrected model without the GP, before and after: where a
+        # swing-up of the deterministic search is lost (k = 50: cost 4.6
+        # deterministic, J = 35.6 after L-BFGS with the GP).
+        record |= {"refine_J_before": refined.J_before, "refine_J_after": refined.J_after}
+    ctx.reporter.update("L-BFGS from the CMA-ES policy")
+    searched = lbfgs_search(
+        ctx, learned.model, dynamics, ctx.params_from_vector(found.theta), index
+    )
+    chosen = "replan" if searched.J < warm.J else "warm"
+    record |= {"J_warm": warm.J, "J_replan": searched.J, "chosen": chosen}
+    return (searched if chosen == "replan" else warm), record
+
+
+def _sampled(
+    ctx: LearningContext,
+    learned,
+    dynamics,
+    warm: SearchResult,
+    found: InitialPolicy,
+    record: dict,
+    index: int,
+) -> tuple[SearchResult, dict[str, Any]]:
+    """:func:`replan` with ``replan_select = "sampled"`` (module docstring)."""
+    options = ctx.config.options
+    clock = time.perf_counter()
+    ctx.reporter.update("refining the CMA-ES policy by continuation")
+    stages = refine_by_continuation(
+        learned.system,
+        ctx.policy,
+        found.theta,
+        iterations=max(options.cma.refine_iterations // 2, 1),
+        method=options.residual_moments,
+        seed=ctx.seed(index, "refine"),
+        callback=ctx.progress(),
+    )
+    record["seconds_continuation"] = time.perf_counter() - clock
+    clock = time.perf_counter()
+    ctx.reporter.update("L-BFGS from the continued policy")
+    searched = lbfgs_search(ctx, learned.model, dynamics, ctx.params_from_vector(stages[-1]), index)
+    record["seconds_lbfgs_replan"] = time.perf_counter() - clock
+    clock = time.perf_counter()
+    names = ["cma", *(f"continuation_{s:g}" for s in CONTINUATION_SCALES), "replan", "warm"]
+    flats = np.stack(
+        [
+            found.theta,
+            *stages,
+            np.asarray(ravel_pytree(searched.params)[0]),
+            np.asarray(ravel_pytree(warm.params)[0]),
+        ]
+    )
+    rng = np.random.default_rng(ctx.seed(index, "sampled"))
+    starts = ctx.system.sample_initial_states(rng, SAMPLED_STARTS)
+    model = with_gp_mean(learned.system.simplified_step, dynamics, ctx.angles)
+    costs = sampled_costs(model, ctx.system, ctx.policy, flats, starts)
+    record["seconds_sampled"] = time.perf_counter() - clock
+    best = int(np.argmin(costs))
+    chosen = names[best]
+    if chosen == "replan":
+        result = searched
+    elif chosen == "warm":
+        result = warm
+    else:
+        result = evaluate(ctx, learned.model, dynamics, ctx.params_from_vector(flats[best]))
+    record |= {
+        "J_warm": warm.J,
+        "J_replan": searched.J,
+        "J_chosen": result.J,
+        "chosen": chosen,
+        "sampled_costs": dict(zip(names, (float(c) for c in costs), strict=True)),
+    }
+    return result, record

@@ -1,0 +1,77 @@
+"""``residual`` (beyond the thesis): the simplified model plus a GP on its one-step errors.
+
+The same first policy as ``difference``; then the ``pilco`` loop on the
+model ``x_{t+1} = f_W(x_t, u_t) + g(x_t, u_t)``: ``f_W`` the simplified model
+with a force fitted to the real data (:mod:`~simpilco.learners.correction`;
+``correction = "none"``: ``f`` itself), ``g`` a GP on the residuals
+``x_{t+1} - f_W(x_t, u_t)`` of every real transition, as a function of the
+absolute state and control (:class:`~simpilco.learners.residual.ResidualFrame`).
+Each iteration improves the policy by L-BFGS from the previous one and, with
+``replan``, by a new search on the corrected model (:mod:`~simpilco.learners.replan`).
+"""
+
+from __future__ import annotations
+
+import time
+
+from simpilco.learners.cma_start import cma_first_policy
+from simpilco.learners.config import LearnerConfig
+from simpilco.learners.context import LearningContext
+from simpilco.learners.correction import CorrectedSystem, fit_correction
+from simpilco.learners.model_fit import FittedGP
+from simpilco.learners.policy_search import lbfgs_search
+from simpilco.learners.replan import replan
+from simpilco.learners.residual import ResidualFrame
+from simpilco.learners.strategies.protocol import FirstPolicy, Improvement, LearnedModel
+
+__all__ = ["Residual"]
+
+
+class Residual:
+    """The residual model: CMA-ES start, a fitted force, a GP on what it leaves, replanning."""
+
+    name = "residual"
+
+    def initial_rollouts(self, config: LearnerConfig) -> int:
+        return 1
+
+    def default_centres(self, system) -> int:
+        """PILCO's 100 centres on a cart-pole, 20 otherwise: on ``cartpole-band/k25``
+        (seeds 0, 1) 2 of 2 succeeded with 100, 1 of 2 with 20."""
+        return 100 if system.state_dim == 4 else 20
+
+    def first_policy(self, ctx: LearningContext) -> FirstPolicy:
+        """CMA-ES on the simplified model, refined under the residual model's propagation."""
+        options = ctx.config.options
+        return cma_first_policy(ctx, options.cma, options.residual_moments)
+
+    def learn_model(self, ctx: LearningContext, first: FirstPolicy, trajectories) -> LearnedModel:
+        options = ctx.config.options
+        if options.correction != "force":
+            return LearnedModel(
+                ResidualFrame.for_system(ctx.system, options.residual_moments), ctx.system
+            )
+        correction = fit_correction(ctx.system, trajectories, held=options.held_force)
+        corrected = CorrectedSystem(ctx.system, correction.weights, options.held_force)
+        return LearnedModel(
+            ResidualFrame.for_system(corrected, options.residual_moments),
+            corrected,
+            arrays={"correction_weights": correction.weights},
+            metrics={"correction": correction._asdict()},
+        )
+
+    def improve(self, ctx, learned: LearnedModel, gp: FittedGP, start, index: int) -> Improvement:
+        clock = time.perf_counter()
+        warm = lbfgs_search(ctx, learned.model, gp.dynamics, start, index)
+        options = ctx.config.options
+        if options.correction != "force" or not options.replan:
+            return Improvement(warm)
+        warm_seconds = time.perf_counter() - clock
+        chosen, record = replan(ctx, learned, gp.dynamics, warm, index)
+        record["seconds_lbfgs_warm"] = warm_seconds
+        log = (
+            f"rollout {index}: CMA-ES on the corrected model then L-BFGS: J = "
+            f"{record['J_replan']:.2f}; L-BFGS from the previous policy: J = "
+            f"{record['J_warm']:.2f}; ran the {record['chosen']} one"
+        )
+        return Improvement(chosen, {"replan": record}, log)
