@@ -26,7 +26,7 @@ from simpilco.cli import main
 from simpilco.errors import ConfigError
 from simpilco.learners import LearnerConfig, RunDirectory
 from simpilco.learners.loop import summarise
-from simpilco.learners.rundir import RolloutRecord
+from simpilco.runs import RolloutRecord
 from simpilco.systems import get_system
 
 

@@ -23,7 +23,7 @@ from simpilco.cli import main
 from simpilco.engine import RBFParams, RBFPolicy
 from simpilco.export import EVALUATOR, FORMULA, export_policy, export_run
 from simpilco.learners import LearnerConfig, RunDirectory
-from simpilco.learners.rundir import RolloutRecord
+from simpilco.runs import RolloutRecord
 
 
 def _load_evaluator():

@@ -295,7 +295,7 @@ def test_resume_rebuilds_a_metrics_line_lost_in_a_crash(tmp_path):
 def test_resume_refuses_a_system_whose_model_error_changed(tmp_path):
     """config.json records the simplified model's error; if the named system's
     error is not what the run was made with, resume stops before touching anything."""
-    from simpilco.learners.rundir import RunDirectoryError
+    from simpilco.runs import RunDirectoryError
     from simpilco.systems.registry import MODEL_ERRORS
 
     out = tmp_path / "run"

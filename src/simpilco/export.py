@@ -36,7 +36,8 @@ from simpilco.engine import RBFParams, RBFPolicy
 from simpilco.engine.policies import RBF_SIGNAL_STD
 from simpilco.engine.trig import feature_indices
 from simpilco.errors import ConfigError
-from simpilco.learners.rundir import RunDirectory, RunDirectoryError
+from simpilco.learners.config import LearnerConfig
+from simpilco.runs import RunDirectory, RunDirectoryError
 
 __all__ = ["EVALUATOR", "FORMULA", "export_policy", "export_run", "run_policy"]
 
@@ -119,7 +120,7 @@ def export_run(
     """Export the policy of a run directory; returns the file and the rollout it ran."""
     from simpilco.systems import get_system
 
-    run = RunDirectory.open(path)
+    run = RunDirectory.open(path, LearnerConfig.from_dict)
     system = get_system(run.config.system, **run.config.system_overrides)
     policy, params, index = run_policy(run, system, rollout)
     written = export_policy(

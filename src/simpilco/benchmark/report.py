@@ -243,11 +243,12 @@ def _rollout_figure(run: RunData, figures: Path) -> tuple[Path, str] | None:
     Returns the figure and the rollout's kind, or ``None`` if the run has no rollout.
     """
     from simpilco.learners import plots
-    from simpilco.learners.rundir import RunDirectory, RunDirectoryError
+    from simpilco.learners.config import LearnerConfig
+    from simpilco.runs import RunDirectory, RunDirectoryError
     from simpilco.systems import get_system
 
     try:
-        directory = RunDirectory.open(run.path)
+        directory = RunDirectory.open(run.path, LearnerConfig.from_dict)
         records = directory.load_rollouts()
     except RunDirectoryError:
         return None

@@ -8,7 +8,7 @@ system and the simplified model's reference trajectory).
 from simpilco.learners.api import learn, plot, resume
 from simpilco.learners.config import LEARNERS, LearnerConfig
 from simpilco.learners.loop import LearningResult
-from simpilco.learners.rundir import RunDirectory, RunDirectoryError
+from simpilco.runs import RunDirectory, RunDirectoryError
 
 __all__ = [
     "LEARNERS",

@@ -14,7 +14,7 @@ from simpilco.learners.cache import enable_compilation_cache
 from simpilco.learners.config import LearnerConfig
 from simpilco.learners.loop import LearningResult, resolve_defaults, run_learning
 from simpilco.learners.progress import Reporter
-from simpilco.learners.rundir import RunDirectory, RunDirectoryError, to_json
+from simpilco.runs import RunDirectory, RunDirectoryError, to_json
 from simpilco.systems import System, get_system
 
 __all__ = ["learn", "resume", "plot"]
@@ -121,7 +121,7 @@ def resume(
             ``max_rollouts``, ``confirm_rollouts`` and ``plots``; raising the
             budget of a finished run continues it).
     """
-    run = RunDirectory.open(path)
+    run = RunDirectory.open(path, LearnerConfig.from_dict)
     allowed = {"max_rollouts", "confirm_rollouts", "plots"}
     bad = sorted(set(changes) - allowed)
     if bad:
@@ -142,5 +142,5 @@ def plot(path: str | os.PathLike) -> list[Path]:
     """Redraw every figure of a run directory; returns the files written."""
     from simpilco.learners.plots import plot_run
 
-    run = RunDirectory.open(path)
+    run = RunDirectory.open(path, LearnerConfig.from_dict)
     return plot_run(run, get_system(run.config.system, **run.config.system_overrides))

@@ -71,7 +71,7 @@ from simpilco.learners.initial_policy import (
 from simpilco.learners.optimisers import lbfgs
 from simpilco.learners.progress import Reporter
 from simpilco.learners.residual import ResidualFrame, with_gp_mean
-from simpilco.learners.rundir import RolloutRecord, RunDirectory
+from simpilco.runs import RolloutRecord, RunDirectory
 from simpilco.systems import System
 
 __all__ = [

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from simpilco.learners.rundir import RolloutRecord, RunDirectory
+from simpilco.runs import RolloutRecord, RunDirectory
 from simpilco.systems import System
 
 __all__ = ["iteration_figure", "learning_curve", "learning_curves", "plot_run"]
