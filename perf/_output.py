@@ -1,4 +1,4 @@
-"""What every benchmark script prints: its results as JSON, with the machine and JAX version."""
+"""What every timing script prints: its results as JSON, with the machine and JAX version."""
 
 from __future__ import annotations
 

@@ -14,11 +14,11 @@ so that per-call dispatch is not counted).
 
 Usage::
 
-    .venv/bin/python benchmarks/engine.py                 # all cases
-    .venv/bin/python benchmarks/engine.py --quick         # fewer repeats
-    .venv/bin/python benchmarks/engine.py --cases pendulum,cartpole
-    .venv/bin/python benchmarks/engine.py --profile       # + where the time goes
-    .venv/bin/python benchmarks/engine.py --scaling       # cart-pole J against n and H
+    .venv/bin/python perf/engine.py                 # all cases
+    .venv/bin/python perf/engine.py --quick         # fewer repeats
+    .venv/bin/python perf/engine.py --cases pendulum,cartpole
+    .venv/bin/python perf/engine.py --profile       # + where the time goes
+    .venv/bin/python perf/engine.py --scaling       # cart-pole J against n and H
 
 Training data are synthetic (random states and controls, a smooth
 pendulum/cart-pole-like target), hyperparameters PILCO's initial ones
@@ -78,7 +78,7 @@ CASES = {
     "cartpole-50": ("cartpole", 4, 400, 40, 50),
     "cartpole-k120": ("cartpole", 4, 1200, 80, 10),
 }
-TARGET_MS = {"pendulum": 10.0, "cartpole": 100.0, "cartpole-50": 100.0}  # issue 3
+TARGET_MS = {"pendulum": 10.0, "cartpole": 100.0, "cartpole-50": 100.0}  # steady-state aims
 COMPILE_TARGET_S = 20.0
 
 
@@ -368,7 +368,7 @@ def _slope(xs, ys) -> float:
 def scaling(repeats: int) -> dict:
     """Median ms of J for the cart-pole case (4 outputs, 10 centres) over the number
     of training points at H = 40 and over the horizon at n = 400, with the fitted
-    exponents (the issue's bound: at most 2 in n, at most 1 in H)."""
+    exponents (the aim: at most 2 in n, at most 1 in H)."""
 
     def j_ms(n: int, H: int) -> float:
         p = build("cartpole", n, H, 10)
@@ -420,7 +420,7 @@ def main(argv=None) -> int:
         extra["scaling"] = scaling(repeats)
     report = {
         "benchmark": "simpilco.engine expected_return / expected_return_and_grad",
-        "command": "python benchmarks/engine.py " + " ".join(argv or sys.argv[1:]),
+        "command": "python perf/engine.py " + " ".join(argv or sys.argv[1:]),
         "machine": {
             "platform": platform.platform(),
             "processor": platform.processor() or platform.machine(),

@@ -8,7 +8,7 @@ median over seeds.
 
 Example::
 
-    python benchmarks/learners.py --system pendulum-spring/k100 --learner difference --seeds 5
+    python perf/learners.py --system pendulum-spring/k100 --learner difference --seeds 5
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """How wrong is the residual learner's Gaussian propagation of the simplified model? Prints JSON.
 
-Issue 7 asks where linearisation is not good enough, and by how much. The
+Where is linearisation not good enough, and by how much? The
 residual model is ``x' = f(x, u) + g(x, u)``; this isolates the part that
 propagates the state distribution through ``f`` (``g = 0``), for the
 policies the learners actually ran. For every policy found in the given
@@ -25,8 +25,8 @@ speeds.
 
 Usage::
 
-    .venv/bin/python benchmarks/linearisation.py docs/... bench/thesis/runs/residual
-    .venv/bin/python benchmarks/linearisation.py --samples 4000 RUN_DIR [RUN_DIR ...]
+    .venv/bin/python perf/linearisation.py docs/... bench/thesis/runs/residual
+    .venv/bin/python perf/linearisation.py --samples 4000 RUN_DIR [RUN_DIR ...]
 
 Every argument is a run directory or a folder searched for them
 (``config.json`` beside ``metrics.jsonl``).
@@ -50,11 +50,12 @@ from jax.flatten_util import ravel_pytree
 import simpilco  # noqa: F401  (float64)
 from simpilco.engine import RBFParams, RBFPolicy, SaturatingCost, cost
 from simpilco.engine.residual import METHODS, predict_trajectory_residual
+from simpilco.learners.config import LearnerConfig
 from simpilco.learners.correction import CorrectedSystem
 from simpilco.learners.initial_policy import simplified_rollout
 from simpilco.learners.loop import run_centres
 from simpilco.learners.residual import ResidualFrame
-from simpilco.learners.rundir import RunDirectory
+from simpilco.runs import RunDirectory
 from simpilco.systems import get_system
 
 _DIVERGED = 0.1
@@ -150,7 +151,7 @@ def main() -> None:
     started = time.perf_counter()
     per_run, by_system = [], {}
     for path in runs:
-        run = RunDirectory.open(path)
+        run = RunDirectory.open(path, LearnerConfig.from_dict)
         config = run.config
         system = get_system(config.system, **config.system_overrides)
         policy = RBFPolicy.for_system(system, run_centres(run, system))

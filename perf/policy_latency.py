@@ -12,7 +12,7 @@ action in NumPy. ``--policy FILE.npz`` times an exported policy instead.
 
 Example::
 
-    python benchmarks/policy_latency.py --repeats 20 --calls 2000
+    python perf/policy_latency.py --repeats 20 --calls 2000
 """
 
 from __future__ import annotations

@@ -22,8 +22,8 @@ whether it is paid again.
 
 Usage::
 
-    .venv/bin/python benchmarks/residual_refit.py
-    .venv/bin/python benchmarks/residual_refit.py --system cartpole-band/k50 --fits 4
+    .venv/bin/python perf/residual_refit.py
+    .venv/bin/python perf/residual_refit.py --system cartpole-band/k50 --fits 4
 """
 
 from __future__ import annotations

@@ -25,10 +25,10 @@ this machine; compare the ratios measured in one run.
 
 Usage::
 
-    .venv/bin/python benchmarks/sparse_gp.py                       # cartpole, n = 300..1200
-    .venv/bin/python benchmarks/sparse_gp.py --system cartpole-band/k120 --sizes 400,800,1600
-    .venv/bin/python benchmarks/sparse_gp.py --inducing 200 --repeats 5
-    .venv/bin/python benchmarks/sparse_gp.py --run runs/cp --inducing 200
+    .venv/bin/python perf/sparse_gp.py                       # cartpole, n = 300..1200
+    .venv/bin/python perf/sparse_gp.py --system cartpole-band/k120 --sizes 400,800,1600
+    .venv/bin/python perf/sparse_gp.py --inducing 200 --repeats 5
+    .venv/bin/python perf/sparse_gp.py --run runs/cp --inducing 200
 """
 
 from __future__ import annotations
@@ -58,9 +58,10 @@ from simpilco.engine import (
     make_data,
     select_inducing_inputs,
 )
-from simpilco.learners import RunDirectory
+from simpilco.learners.config import LearnerConfig
 from simpilco.learners.frame import ModelFrame
 from simpilco.learners.loop import run_centres
+from simpilco.runs import RunDirectory
 from simpilco.systems import System, get_system
 
 
@@ -118,7 +119,7 @@ def main() -> None:
     if args.run is None:
         system, n_centres = get_system(args.system), 100
     else:
-        run = RunDirectory.open(args.run)
+        run = RunDirectory.open(args.run, LearnerConfig.from_dict)
         if run.config.learner != "pilco":
             parser.error(f"--run takes a pilco run; {args.run} is {run.config.learner}")
         system = get_system(run.config.system, **run.config.system_overrides)

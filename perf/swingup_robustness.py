@@ -15,15 +15,15 @@ position and nothing else), for each ``--seeds``:
    :func:`~simpilco.learners.initial_policy.refine_by_continuation`
    (``--stage-iterations`` L-BFGS iterations a stage).
 
-Session 9 found, with the same steps on the model fitted from real rollouts,
-that a CMA-ES swing-up with mean-start cost 4.5 had J = 38.5 (linearised) and
+With the same steps on the model fitted from real rollouts, an earlier measurement
+found that a CMA-ES swing-up with mean-start cost 4.5 had J = 38.5 (linearised) and
 36.5 (unscented) of 40 while sampled rollouts cost 17.4
 (``docs/notes/residual-correction.md``, "Where the k = 50 swing-up is lost").
 
 Usage::
 
-    .venv/bin/python benchmarks/swingup_robustness.py
-    .venv/bin/python benchmarks/swingup_robustness.py --generations 20 --samples 100 \\
+    .venv/bin/python perf/swingup_robustness.py
+    .venv/bin/python perf/swingup_robustness.py --generations 20 --samples 100 \\
         --stage-iterations 5 --seeds 0   # a smoke run, about a minute
 """
 
