@@ -390,7 +390,7 @@ def _run_plot(args: argparse.Namespace) -> int:
 
 
 def _configure_benchmark(p: argparse.ArgumentParser) -> None:
-    from simpilco.benchmark.suite import SUITES
+    from simpilco.experiments.suite import SUITES
 
     p.add_argument(
         "--suite",
@@ -452,7 +452,7 @@ def _configure_benchmark(p: argparse.ArgumentParser) -> None:
 
 
 def _run_benchmark(args: argparse.Namespace) -> int:
-    from simpilco.benchmark import BenchmarkSettings, run_benchmark
+    from simpilco.experiments import BenchmarkSettings, run_benchmark
 
     if args.quick and args.suite not in (None, "quick"):
         raise ConfigError(
@@ -485,7 +485,7 @@ def _run_benchmark(args: argparse.Namespace) -> int:
 
 
 def _write_benchmark_report(out: Path) -> int:
-    from simpilco.benchmark import write_report
+    from simpilco.experiments import write_report
 
     if not (out / "runs").is_dir():
         raise ConfigError(f"{out} is not a benchmark directory (no runs/ in it)")

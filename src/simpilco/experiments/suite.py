@@ -3,7 +3,7 @@
 The ``thesis`` suite is the thesis' chapter 4: the pendulum with a spring at
 100, 200 and 500 N/m (section 4.1) and the cart-pole with an elastic band at
 25, 50 and 120 N/m (section 4.2), each learned by ``pilco``,
-``difference`` and ``residual``. ``mismatch`` is issue 7's model-mismatch
+``difference`` and ``residual``. ``mismatch`` is the model-mismatch
 suite: a pendulum and a cart-pole whose simplified models also have wrong
 masses and lengths and no friction
 (:data:`~simpilco.systems.registry.MODEL_ERRORS`). ``baselines`` is

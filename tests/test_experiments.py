@@ -1,7 +1,7 @@
 """The benchmark suite: settings, skip/resume of runs, the wall-clock budget and the report.
 
 The fast tests use synthetic run directories (written here through
-:class:`~simpilco.learners.RunDirectory`, no learning) and replace the
+:class:`~simpilco.runs.RunDirectory`, no learning) and replace the
 learning functions the runner calls; the slow test runs ``simpilco
 benchmark --quick`` end to end.
 """
@@ -17,13 +17,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from simpilco.benchmark import BenchmarkSettings, run_benchmark, write_report
-from simpilco.benchmark import report as report_module
-from simpilco.benchmark import runner as runner_module
-from simpilco.benchmark.report import _thesis_coordinates, collect, quantile, representative
-from simpilco.benchmark.suite import THESIS
 from simpilco.cli import main
 from simpilco.errors import ConfigError
+from simpilco.experiments import BenchmarkSettings, run_benchmark, write_report
+from simpilco.experiments import machine as machine_module
+from simpilco.experiments import progress as progress_module
+from simpilco.experiments import runner as runner_module
+from simpilco.experiments import status as status_module
+from simpilco.experiments import supervision as supervision_module
+from simpilco.experiments import worker as worker_module
+from simpilco.experiments.collect import collect
+from simpilco.experiments.figures import representative, thesis_coordinates
+from simpilco.experiments.statistics import quantile
+from simpilco.experiments.suite import THESIS
+from simpilco.experiments.targets import TARGETS, check_targets
 from simpilco.learners import LearnerConfig, RunDirectory
 from simpilco.learners.loop import summarise
 from simpilco.runs import RolloutRecord
@@ -83,8 +90,11 @@ def fake_run(
         )
         line = {
             "rollout": index,
-            "success": to_success is not None and index + 1 >= to_success,
+            "iteration": index,
+            "kind": kind,
+            "seed": 0,
             "failed": False,
+            "success": to_success is not None and index + 1 >= to_success,
             "realised_cost": 30.0 / (index + 1),
             "interaction_seconds": float(times[-1]),
             "seconds_gp": seconds / 2,
@@ -279,9 +289,9 @@ class FakeLearning:
 @pytest.fixture
 def fake(monkeypatch):
     learning = FakeLearning()
-    monkeypatch.setattr(runner_module, "learn", learning.learn)
-    monkeypatch.setattr(runner_module, "resume", learning.resume)
-    monkeypatch.setattr(report_module, "write_report", lambda out: [])
+    monkeypatch.setattr(worker_module, "learn", learning.learn)
+    monkeypatch.setattr(worker_module, "resume", learning.resume)
+    monkeypatch.setattr(runner_module, "write_report", lambda out: [])
     return learning
 
 
@@ -336,7 +346,7 @@ def test_wall_budget_stops_a_run_and_counts_every_session(tmp_path, fake):
     (outcome,) = run_benchmark(tight, echo=lambda _: None)
     assert outcome.state == "wall_budget"
     assert fake.calls[0][2] is True  # should_stop was already true
-    assert not outcome.summary["success"] and outcome.summary["rollouts"] == 1
+    assert not outcome.summary.success and outcome.summary.rollouts == 1
     # its budget is spent: skipped, until the budget is raised
     fake.calls.clear()
     assert run_benchmark(tight, echo=lambda _: None)[0].state == "skipped"
@@ -349,7 +359,7 @@ def test_wall_budget_stops_a_run_and_counts_every_session(tmp_path, fake):
                                        wall_budget=150)  # fmt: skip
     (outcome,) = run_benchmark(raised, echo=lambda _: None)
     assert fake.calls == [("resume", str(run_path(out, "pilco", "pendulum-spring/k100", 0)), False)]
-    assert outcome.state == "finished" and outcome.summary["success"]
+    assert outcome.state == "finished" and outcome.summary.success
     assert json.loads(status_path.read_text())["elapsed_seconds"] >= 100.0
     lower = BenchmarkSettings.resolve("quick", learners="pilco", out=out, workers=1,
                                       wall_budget=50)  # fmt: skip
@@ -361,12 +371,12 @@ def test_progress_shows_each_change_of_a_running_run_and_ignores_stale_records(t
     settings = BenchmarkSettings.resolve("quick", learners="pilco", out=tmp_path / "b")
     (spec,) = settings.runs()
     lines = []
-    progress = runner_module._Progress(total=1, done=0, echo=lines.append)
+    progress = progress_module.Progress(total=1, done=0, echo=lines.append)
     status = {"state": "running", "session_started": progress.session - 60}
-    runner_module._write_json(spec.status_path, status)
+    status_module.write_json(spec.status_path, status)
     progress.poll([spec])
     assert lines == []  # left "running" by an earlier, killed session
-    runner_module._write_json(spec.status_path, {**status, "session_started": progress.session})
+    status_module.write_json(spec.status_path, {**status, "session_started": progress.session})
     progress.poll([spec])
     assert lines[-1].endswith("pilco pendulum-spring/k100 seed 0: started")
     fake_run(Path(spec.path), "pilco", spec.system, 0, to_success=None, rollouts=1, max_rollouts=3)
@@ -380,7 +390,7 @@ def test_a_failing_run_is_reported_and_the_suite_goes_on(tmp_path, monkeypatch, 
     def broken(*args, **kwargs):
         raise RuntimeError("GP exploded")
 
-    monkeypatch.setattr(runner_module, "learn", broken)
+    monkeypatch.setattr(worker_module, "learn", broken)
     out = tmp_path / "b"
     assert main(["benchmark", "--quick", "--out", str(out), "--workers", "1"]) == 1
     err = capsys.readouterr().err
@@ -402,7 +412,7 @@ def test_report_of_learners_without_targets_says_so_instead_of_an_empty_table(tm
              max_rollouts=25)  # fmt: skip
     write_report(out)
     report = (out / "report.md").read_text()
-    assert "The issues' targets concern none of the learners run here." in report
+    assert "The targets concern none of the learners run here." in report
     assert "| configuration | target | measured | met |" not in report
 
 
@@ -431,12 +441,12 @@ def test_report_tables_targets_csv_and_figures(tmp_path):
                 "invocations": [
                     {
                         "command": settings.command(),
-                        "machine": runner_module.machine_info(),
+                        "machine": machine_module.machine_info(),
                         "settings": settings.to_dict(),
                     },
                     {  # resumed with one worker and a longer wall budget
                         "command": "resumed",
-                        "machine": runner_module.machine_info(),
+                        "machine": machine_module.machine_info(),
                         "settings": {**settings.to_dict(), "workers": 1, "wall_budget": 9000.0},
                     },
                 ],
@@ -524,7 +534,7 @@ def test_residual_targets_compare_with_difference(tmp_path, system, residual, me
     by_learner = {"residual": [], "difference": []}
     for run in collect(out):
         by_learner[run.learner].append(run)
-    found = {t: (m, ok) for t, m, ok in report_module.targets(system, by_learner)}
+    found = {t: (m, ok) for t, m, ok in check_targets(TARGETS, system, by_learner)}
     rate = sum(n is not None for n in residual) / 3
     assert found["`residual` success rate >= 90%"] == (f"{rate:.0%}", rate >= 0.9)
     relation = "<" if "mismatch" in system else "<="
@@ -549,19 +559,19 @@ def test_pilco_targets(tmp_path, system, counts, target, measured, met):
     for seed, count in enumerate(counts):
         fake_run(run_path(out, "pilco", system, seed), "pilco", system, seed,
                  to_success=count, rollouts=count or 16, max_rollouts=16)  # fmt: skip
-    found = {t: (m, ok) for t, m, ok in report_module.targets(system, {"pilco": collect(out)})}
+    found = {t: (m, ok) for t, m, ok in check_targets(TARGETS, system, {"pilco": collect(out)})}
     assert found[target] == (measured, met)
 
 
-def test_representative_seed_and_thesis_coordinates(tmp_path):
+def test_representative_seed_andthesis_coordinates(tmp_path):
     out = tmp_path / "b"
     system = "pendulum-spring/k100"
     for seed, n in enumerate([None, 3, 2, 5, 4]):
         fake_run(run_path(out, "pilco", system, seed), "pilco", system, seed, to_success=n,
                  rollouts=n or 6, max_rollouts=6)  # fmt: skip
-    assert representative(collect(out)).summary["seed"] == 4  # 2, 3, [4], 5, none
-    assert _thesis_coordinates(get_system(system)) == [1]  # phi
-    assert _thesis_coordinates(get_system("cartpole-band/k25")) == [0, 1, 3, 2]
+    assert representative(collect(out)).summary.seed == 4  # 2, 3, [4], 5, none
+    assert thesis_coordinates(get_system(system)) == [1]  # phi
+    assert thesis_coordinates(get_system("cartpole-band/k25")) == [0, 1, 3, 2]
 
 
 # ---- end to end ----------------------------------------------------------------------------
@@ -618,14 +628,14 @@ def test_a_broken_worker_pool_restarts_its_runs_then_gives_up(tmp_path, monkeypa
         starts[spec.learner] = starts.get(spec.learner, 0) + 1
         if spec.learner == "difference" or starts[spec.learner] == 1:
             raise BrokenProcessPool("a worker died")  # pilco: once; difference: always
-        return runner_module.RunOutcome(spec, "finished", None, 1.0)
+        return worker_module.RunOutcome(spec, "finished", None, 1.0)
 
-    monkeypatch.setattr(runner_module.cf, "ProcessPoolExecutor", _ThreadPool)
-    monkeypatch.setattr(runner_module, "execute", execute)
-    monkeypatch.setattr(report_module, "write_report", lambda out: [])
+    monkeypatch.setattr(supervision_module.cf, "ProcessPoolExecutor", _ThreadPool)
+    monkeypatch.setattr(supervision_module, "execute", execute)
+    monkeypatch.setattr(runner_module, "write_report", lambda out: [])
     lines: list[str] = []
     outcomes = {o.spec.learner: o for o in run_benchmark(settings, echo=lines.append)}
-    assert starts == {"pilco": 2, "difference": 1 + runner_module._POOL_RETRIES}
+    assert starts == {"pilco": 2, "difference": 1 + supervision_module.POOL_RETRIES}
     assert outcomes["pilco"].state == "finished"
     assert outcomes["difference"].state == "error"
     assert "pool broke" in outcomes["difference"].message
@@ -648,24 +658,24 @@ def test_a_stalled_worker_is_killed_and_a_live_or_stale_one_is_not(tmp_path):
     workers.append(subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"]))
     try:
         for spec, worker, age in ((stalled, workers[0], 100.0), (alive, workers[1], 1.0)):
-            runner_module._write_json(
+            status_module.write_json(
                 spec.status_path,
                 {"state": "running", "session_started": session, "pid": worker.pid,
                  "heartbeat": time.time() - age},
             )  # fmt: skip
         lines: list[str] = []
-        killed = runner_module.kill_stalled([stalled, alive], session, 50.0, lines.append)
+        killed = supervision_module.kill_stalled([stalled, alive], session, 50.0, lines.append)
         assert killed == [stalled]
         assert workers[0].wait(timeout=10) == -9
         assert workers[1].poll() is None
         assert "no progress for 100 s (limit 50 s)" in lines[0]
         # A record left by an earlier session (its worker is gone) is not acted on.
-        runner_module._write_json(
+        status_module.write_json(
             alive.status_path,
             {"state": "running", "session_started": session - 10, "pid": workers[1].pid,
              "heartbeat": time.time() - 1000},
         )  # fmt: skip
-        assert runner_module.kill_stalled([alive], session, 50.0, lines.append) == []
+        assert supervision_module.kill_stalled([alive], session, 50.0, lines.append) == []
         assert workers[1].poll() is None
     finally:
         for worker in workers:
@@ -675,7 +685,7 @@ def test_a_stalled_worker_is_killed_and_a_live_or_stale_one_is_not(tmp_path):
 
 def test_execute_records_heartbeats_while_the_learner_reports_progress(tmp_path, monkeypatch):
     """A progress event rewrites the heartbeat unless one was written within
-    ``_HEARTBEAT_SECONDS``."""
+    ``HEARTBEAT_SECONDS``."""
     import time
 
     settings = BenchmarkSettings.resolve("quick", learners="pilco", out=tmp_path / "b")
@@ -683,7 +693,7 @@ def test_execute_records_heartbeats_while_the_learner_reports_progress(tmp_path,
     beats = []
 
     def beat_now(heartbeat, interval):
-        monkeypatch.setattr(runner_module, "_HEARTBEAT_SECONDS", interval)
+        monkeypatch.setattr(worker_module, "HEARTBEAT_SECONDS", interval)
         time.sleep(0.01)
         heartbeat()
         beats.append(json.loads(spec.status_path.read_text())["heartbeat"])
@@ -694,7 +704,7 @@ def test_execute_records_heartbeats_while_the_learner_reports_progress(tmp_path,
         beat_now(heartbeat, 0.0)
         raise RuntimeError("stop here")
 
-    monkeypatch.setattr(runner_module, "learn", learn)
-    outcome = runner_module.execute(spec)
+    monkeypatch.setattr(worker_module, "learn", learn)
+    outcome = worker_module.execute(spec)
     assert outcome.state == "error" and "stop here" in outcome.message
     assert beats[0] == beats[1] < beats[2] <= time.time()

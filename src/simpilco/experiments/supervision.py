@@ -1,0 +1,130 @@
+"""Runs over a pool of ``spawn``-ed worker processes, watched for stalls.
+
+JAX is not fork-safe, so workers are started with the ``spawn`` method. A
+worker whose run shows no progress for :data:`STALL_SECONDS` is killed; a
+killed or crashed worker breaks its pool, whose runs start again in a new
+one and resume from their run directories.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing
+import os
+import signal
+import time
+from collections.abc import Callable, Iterable
+from concurrent.futures.process import BrokenProcessPool
+
+from simpilco.experiments.progress import Progress
+from simpilco.experiments.settings import RunSpec
+from simpilco.experiments.status import load_status
+from simpilco.experiments.worker import RunOutcome, execute
+
+__all__ = ["POOL_RETRIES", "STALL_SECONDS", "kill_stalled", "run_in_pools"]
+
+STALL_SECONDS = 1200.0
+"""A worker whose run shows no progress event for this long is killed (its run
+resumes in a new pool). Longer than any stage without events measured so far
+(a cart-pole GP training, a few minutes); a worker once hung for 13 minutes
+inside XLA with every thread waiting on a futex."""
+
+
+def kill_stalled(
+    running: Iterable[RunSpec], session: float, stall_seconds: float, echo: Callable[[str], None]
+) -> list[RunSpec]:
+    """SIGKILL the worker of every run of this session whose heartbeat is older than
+    ``stall_seconds``; returns those runs. Killing breaks the pool, whose runs
+    then resume from disk (:func:`run_in_pools`)."""
+    killed = []
+    now = time.time()
+    for spec in running:
+        status = load_status(spec)
+        if status.get("state") != "running" or status.get("session_started", 0) < session:
+            continue
+        beat = status.get("heartbeat", now)
+        pid = status.get("pid")
+        if now - beat <= stall_seconds or not isinstance(pid, int) or pid == os.getpid():
+            continue
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            continue
+        echo(
+            f"{spec.label}: no progress for {now - beat:.0f} s (limit {stall_seconds:.0f} s); "
+            f"killed its worker (pid {pid}), it resumes from its run directory"
+        )
+        killed.append(spec)
+    return killed
+
+
+POOL_RETRIES = 2
+"""How often a run whose worker pool broke (a worker segfaulted or was killed)
+is started again in a new pool; it resumes from its run directory."""
+
+
+def _result(future: cf.Future, spec: RunSpec) -> RunOutcome | None:
+    """A worker's outcome; ``None`` when its pool broke; other failures are ``error``."""
+    try:
+        return future.result()
+    except BrokenProcessPool:
+        return None
+    except Exception as exc:
+        return RunOutcome(spec, "error", None, 0.0, f"worker process failed: {exc!r}")
+
+
+def run_in_pools(
+    todo: list[RunSpec],
+    workers: int,
+    outcomes: dict[str, RunOutcome],
+    progress: Progress,
+    echo: Callable[[str], None],
+    poll_seconds: float,
+    stall_seconds: float,
+) -> None:
+    """Run ``todo`` over ``workers`` spawned processes, with a new pool whenever one breaks.
+
+    A segfault or kill of one worker (by :func:`kill_stalled` too) breaks
+    the whole pool and fails every run still in it; those runs are started
+    again (at most :data:`POOL_RETRIES` times each) and resume from what is
+    on disk.
+    """
+    context = multiprocessing.get_context("spawn")
+    retries = {spec.path: 0 for spec in todo}
+    queue = list(todo)
+    while queue:
+        broken = []
+        with cf.ProcessPoolExecutor(min(workers, len(queue)), mp_context=context) as pool:
+            pending = {pool.submit(execute, spec): spec for spec in queue}
+            try:
+                while pending:
+                    done, _ = cf.wait(pending, timeout=poll_seconds, return_when="FIRST_COMPLETED")
+                    for future in done:
+                        spec = pending.pop(future)
+                        outcome = _result(future, spec)
+                        if outcome is None and retries[spec.path] < POOL_RETRIES:
+                            retries[spec.path] += 1
+                            broken.append(spec)
+                            continue
+                        if outcome is None:
+                            outcome = RunOutcome(
+                                spec,
+                                "error",
+                                None,
+                                0.0,
+                                "its worker process pool broke "
+                                f"{POOL_RETRIES + 1} times (a worker died)",
+                            )
+                        outcomes[spec.path] = outcome
+                        progress.finished(outcome)
+                    progress.poll(pending.values())
+                    kill_stalled(pending.values(), progress.session, stall_seconds, echo)
+            except KeyboardInterrupt:
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise
+        if broken:
+            echo(
+                f"{progress.stamp()} a worker process died; {len(broken)} run(s) start again "
+                "in a new pool, resuming from their run directories"
+            )
+        queue = broken
