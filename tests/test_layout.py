@@ -1,0 +1,145 @@
+"""The source tree's layout: no import circle among simpilco's modules, and
+:mod:`simpilco.runs` below the learners. ``python tests/test_layout.py`` lists
+the modules over 400 lines.
+
+Every ``import`` counts, also one inside a function (a lazy import still
+ties the two modules together). A module importing a package's name
+(``from simpilco.runs import RunDirectory``) imports the package's
+``__init__``; ``from simpilco.learners import plots`` imports the submodule.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import simpilco
+
+SRC = Path(simpilco.__file__).parent
+LONGEST_MODULE = 400
+
+
+def module_names() -> dict[str, Path]:
+    """``simpilco.x.y`` -> its file, for every module under ``src/simpilco``."""
+    names = {}
+    for path in sorted(SRC.rglob("*.py")):
+        parts = ("simpilco", *path.relative_to(SRC).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        names[".".join(parts)] = path
+    return names
+
+
+def imports(name: str, path: Path, modules: dict[str, Path]) -> set[str]:
+    """The simpilco modules that module ``name`` imports, anywhere in its code."""
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            targets = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join([*anchor, *([base] if base else [])])
+            targets = [f"{base}.{alias.name}" for alias in node.names]
+            targets = [t if t in modules else base for t in targets]
+        else:
+            continue
+        found.update(t for t in targets if t in modules and t != name)
+    return found
+
+
+def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """One cycle through each strongly connected component with more than one module
+    (Tarjan's algorithm), each as ``[a, b, ..., a]``."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    components: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                components.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return [_path_through(graph, set(c)) for c in components]
+
+
+def _path_through(graph: dict[str, set[str]], component: set[str]) -> list[str]:
+    """A cycle inside ``component`` starting at its first module (breadth first)."""
+    start = min(component)
+    previous: dict[str, str] = {}
+    queue = [start]
+    while queue:
+        v = queue.pop(0)
+        for w in sorted(graph[v] & component):
+            if w == start:
+                path = [v]
+                while path[-1] != start:
+                    path.append(previous[path[-1]])
+                return [*reversed(path), start]
+            if w not in previous:
+                previous[w] = v
+                queue.append(w)
+    raise AssertionError(f"no cycle in {sorted(component)}")
+
+
+def import_graph() -> dict[str, set[str]]:
+    modules = module_names()
+    return {name: imports(name, path, modules) for name, path in modules.items()}
+
+
+def test_the_cycle_finder_finds_a_cycle():
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}
+    assert cycles(graph) == [["a", "b", "c", "a"]]
+    assert cycles({"a": {"b"}, "b": set()}) == []
+
+
+def test_no_import_circle_among_simpilco_modules():
+    graph = import_graph()
+    assert "simpilco.runs" in graph["simpilco.learners.api"]  # the graph sees imports
+    assert cycles(graph) == []
+
+
+def test_runs_imports_no_learner():
+    """The learners write runs through simpilco.runs, never the other way round."""
+    graph = import_graph()
+    reached, todo = set(), ["simpilco.runs"]
+    while todo:
+        for module in graph[todo.pop()] - reached:
+            reached.add(module)
+            todo.append(module)
+    assert "simpilco.runs.records" in reached
+    assert sorted(m for m in reached if m.startswith("simpilco.learners")) == []
+
+
+def over_long_modules() -> list[tuple[str, int]]:
+    """Modules of ``src/simpilco`` over :data:`LONGEST_MODULE` lines."""
+    lengths = {n: len(p.read_text().splitlines()) for n, p in module_names().items()}
+    return sorted((n, k) for n, k in lengths.items() if k > LONGEST_MODULE)
+
+
+if __name__ == "__main__":
+    for name, lines in over_long_modules():
+        print(f"{name}: {lines} lines")
