@@ -60,6 +60,35 @@ def _integer_at_least(name: str, value: Any, low: int) -> int:
     return value
 
 
+def _names(given: Iterable[str] | str) -> tuple[str, ...]:
+    """A comma-separated list (or the names themselves), stripped."""
+    return tuple(name.strip() for name in (given.split(",") if isinstance(given, str) else given))
+
+
+def _chosen_learners(spec: Suite, given: Iterable[str] | str | None) -> tuple[str, ...]:
+    """The learners asked for (the suite's own by default), each known and named once."""
+    chosen = spec.learners if given is None else _names(given)
+    if not chosen or any(name not in LEARNERS for name in chosen):
+        raise ConfigError(
+            f"--learners must be a comma-separated list of {', '.join(LEARNERS)}, "
+            f"got {','.join(chosen)!r}"
+        )
+    if len(set(chosen)) != len(chosen):
+        raise ConfigError(f"--learners names a learner twice: {','.join(chosen)!r}")
+    return chosen
+
+
+def _chosen_systems(spec: Suite, given: Iterable[str] | str | None) -> tuple[str, ...]:
+    """The configurations asked for (every one of the suite's by default), a subset of its."""
+    subset = spec.systems if given is None else _names(given)
+    if not subset or any(name not in spec.systems for name in subset):
+        raise ConfigError(
+            f"--systems must be a comma-separated subset of the {spec.name} suite's "
+            f"{', '.join(spec.systems)}, got {','.join(subset)!r}"
+        )
+    return subset
+
+
 @dataclass(frozen=True)
 class BenchmarkSettings:
     """A validated benchmark invocation (suite, learners, seeds, budgets, output).
@@ -102,30 +131,8 @@ class BenchmarkSettings:
         JSON where it parses, or a dict), on top of the suite's own.
         """
         spec = get_suite(suite)
-        if learners is None:
-            chosen = spec.learners
-        else:
-            if isinstance(learners, str):
-                learners = learners.split(",")
-            chosen = tuple(name.strip() for name in learners)
-        if not chosen or any(name not in LEARNERS for name in chosen):
-            raise ConfigError(
-                f"--learners must be a comma-separated list of {', '.join(LEARNERS)}, "
-                f"got {','.join(chosen)!r}"
-            )
-        if len(set(chosen)) != len(chosen):
-            raise ConfigError(f"--learners names a learner twice: {','.join(chosen)!r}")
-        if systems is None:
-            subset = spec.systems
-        else:
-            if isinstance(systems, str):
-                systems = systems.split(",")
-            subset = tuple(name.strip() for name in systems)
-        if not subset or any(name not in spec.systems for name in subset):
-            raise ConfigError(
-                f"--systems must be a comma-separated subset of the {spec.name} suite's "
-                f"{', '.join(spec.systems)}, got {','.join(subset)!r}"
-            )
+        chosen = _chosen_learners(spec, learners)
+        subset = _chosen_systems(spec, systems)
         budget = spec.wall_budget if wall_budget is None else wall_budget
         if isinstance(budget, bool) or not isinstance(budget, int | float) or not budget > 0:
             raise ConfigError(f"--wall-budget must be a number of seconds > 0, got {budget!r}")

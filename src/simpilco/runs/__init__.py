@@ -10,7 +10,7 @@ back by the parser the learners give :meth:`RunDirectory.open`.
 """
 
 from simpilco.runs.directory import LearnerDocument, RunDirectory
-from simpilco.runs.files import atomic_write, read_json, to_json
+from simpilco.runs.files import read_json, to_json
 from simpilco.runs.layout import RunDirectoryError
 from simpilco.runs.reading import RunRecord, is_run_directory, read_run
 from simpilco.runs.records import MetricsLine, RolloutRecord, RunSummary
@@ -23,7 +23,6 @@ __all__ = [
     "RunDirectoryError",
     "RunRecord",
     "RunSummary",
-    "atomic_write",
     "is_run_directory",
     "read_json",
     "read_run",
