@@ -22,7 +22,7 @@ from tiny_budgets import BUDGET_ARGS, TINY, TINY_CMA
 
 from simpilco.cli import main
 from simpilco.errors import ConfigError
-from simpilco.learners import LearnerConfig, RunDirectory, learn, resume
+from simpilco.learners import LearnerConfig, learn, open_run, resume
 from simpilco.learners.loop import run_centres
 from simpilco.learners.model_fit import gp_padding
 from simpilco.systems import System, get_system
@@ -91,8 +91,8 @@ def test_difference_run_writes_every_record(tmp_path):
 def test_same_seed_same_results(tmp_path):
     a = learn("pendulum", "pilco", 3, tmp_path / "a", max_rollouts=3, **TINY)
     b = learn("pendulum", "pilco", 3, tmp_path / "b", max_rollouts=3, **TINY)
-    ma = RunDirectory.open(a.run_dir).load_metrics()
-    mb = RunDirectory.open(b.run_dir).load_metrics()
+    ma = open_run(a.run_dir).load_metrics()
+    mb = open_run(b.run_dir).load_metrics()
     assert len(ma) == 3
     assert _comparable(ma) == _comparable(mb)
     pa, pb = _policies(a.run_dir), _policies(b.run_dir)
@@ -101,7 +101,7 @@ def test_same_seed_same_results(tmp_path):
         for key in pa[name]:
             np.testing.assert_array_equal(pa[name][key], pb[name][key])
     c = learn("pendulum", "pilco", 4, tmp_path / "c", max_rollouts=3, **TINY)
-    mc = RunDirectory.open(c.run_dir).load_metrics()
+    mc = open_run(c.run_dir).load_metrics()
     assert _comparable(mc) != _comparable(ma)  # the seed matters
 
 
@@ -143,7 +143,7 @@ def test_sparse_gp_takes_over_past_the_inducing_size(tmp_path, monkeypatch):
     learn(
         "pendulum", "pilco", 5, out, max_rollouts=4, initial_rollouts=2, inducing_inputs=15, **TINY
     )
-    fitted = [m for m in RunDirectory.open(out).load_metrics() if m["kind"] == "policy"]
+    fitted = [m for m in open_run(out).load_metrics() if m["kind"] == "policy"]
     assert [m["n_train"] for m in fitted] == [20, 30]
     assert all(m["sparse_gp"]["inducing_inputs"] == 15 for m in fitted)
     assert len(used) == 2 and used[0].shape == (15, 4)
@@ -155,7 +155,7 @@ def test_sparse_gp_takes_over_past_the_inducing_size(tmp_path, monkeypatch):
     learn(
         "pendulum", "pilco", 5, out, max_rollouts=4, initial_rollouts=2, inducing_inputs=25, **TINY
     )
-    fitted = [m for m in RunDirectory.open(out).load_metrics() if m["kind"] == "policy"]
+    fitted = [m for m in open_run(out).load_metrics() if m["kind"] == "policy"]
     assert ["sparse_gp" in m for m in fitted] == [False, True]
     with np.load(out / "policies" / "policy_002.npz") as saved:
         assert "gp_inducing" not in saved
@@ -178,7 +178,7 @@ def test_difference_with_reference_inputs_trains_on_them(tmp_path, monkeypatch):
     out = tmp_path / "run"
     learn("pendulum", "difference", 2, out, max_rollouts=2, reference_inputs=True, **TINY_CMA)
     assert widths == [4 + 3]
-    assert RunDirectory.open(out).config.options.reference_inputs is True
+    assert open_run(out).config.options.reference_inputs is True
     with pytest.raises(ConfigError, match="reference_inputs applies to the difference learner"):
         LearnerConfig.build(learner="residual", reference_inputs=True)
 
@@ -189,7 +189,7 @@ def test_a_new_run_records_the_defaults_it_resolved(tmp_path):
     change what a resumed run is."""
     tiny = {**TINY, "n_centres": 0, "policy_iterations": 0}
     result = learn("pendulum", "pilco", 1, tmp_path / "run", max_rollouts=2, **tiny)
-    config = RunDirectory.open(result.run_dir).config
+    config = open_run(result.run_dir).config
     assert (config.n_centres, config.policy_iterations) == (20, 100)
 
 
@@ -213,7 +213,7 @@ def test_resume_of_a_run_made_before_the_defaults_were_recorded_keeps_its_policy
     out = tmp_path / "difference"
     learn("cartpole", "difference", 2, out, max_rollouts=1, **TINY_CMA)
     _as_if_made_before_n_centres_was_recorded(out)
-    assert run_centres(RunDirectory.open(out), get_system("cartpole")) == 4
+    assert run_centres(open_run(out), get_system("cartpole")) == 4
 
 
 # The CLI in a child process whose policy optimisation sleeps 0.5 s per evaluation
@@ -266,7 +266,7 @@ def test_killed_during_policy_optimisation_loses_nothing_and_resumes(tmp_path, s
         assert "Traceback" not in err
     else:
         assert proc.returncode == -signal.SIGKILL
-    run = RunDirectory.open(out)
+    run = open_run(out)
     records = run.load_rollouts()
     assert len(records) == 1, "only the rollout that had returned is on disk"
     assert records[0].states.shape == (11, 2) and np.all(np.isfinite(records[0].states))
@@ -275,8 +275,8 @@ def test_killed_during_policy_optimisation_loses_nothing_and_resumes(tmp_path, s
     resumed = resume(out, quiet=True)
     assert resumed.summary["rollouts"] == 3
     reference = learn("pendulum", "pilco", 5, tmp_path / "uninterrupted", max_rollouts=3, **TINY)
-    assert _comparable(RunDirectory.open(out).load_metrics()) == _comparable(
-        RunDirectory.open(reference.run_dir).load_metrics()
+    assert _comparable(open_run(out).load_metrics()) == _comparable(
+        open_run(reference.run_dir).load_metrics()
     )
 
 
@@ -287,7 +287,7 @@ def test_resume_rebuilds_a_metrics_line_lost_in_a_crash(tmp_path):
     lines = path.read_text().splitlines()
     path.write_text(lines[0] + "\n" + lines[1][: len(lines[1]) // 2])  # torn last line
     result = resume(out, quiet=True, max_rollouts=3)
-    metrics = RunDirectory.open(out).load_metrics()
+    metrics = open_run(out).load_metrics()
     assert [m["rollout"] for m in metrics] == [0, 1, 2]
     assert metrics[1]["rebuilt_after_crash"] is True
     assert result.summary["rollouts"] == 3
@@ -296,7 +296,7 @@ def test_resume_rebuilds_a_metrics_line_lost_in_a_crash(tmp_path):
 def test_resume_refuses_a_system_whose_model_error_changed(tmp_path):
     """config.json records the simplified model's error; if the named system's
     error is not what the run was made with, resume stops before touching anything."""
-    from simpilco.learners.rundir import RunDirectoryError
+    from simpilco.runs import RunDirectoryError
     from simpilco.systems.registry import MODEL_ERRORS
 
     out = tmp_path / "run"
@@ -330,7 +330,7 @@ def test_failed_rollout_is_kept_excluded_and_does_not_crash(tmp_path, monkeypatc
     out = tmp_path / "run"
     with pytest.warns(RuntimeWarning, match="excluded from GP training"):
         result = learn("pendulum", "pilco", 2, out, max_rollouts=3, **TINY)
-    metrics = RunDirectory.open(out).load_metrics()
+    metrics = open_run(out).load_metrics()
     assert metrics[1]["failed"] is True and metrics[1]["success"] is False
     with np.load(out / "rollouts" / "rollout_001.npz") as z:
         assert np.isnan(z["states"]).any() and bool(z["failed"])

@@ -5,10 +5,10 @@ the simplified model, then a GP on the difference between the real
 system and the simplified model's reference trajectory).
 """
 
-from simpilco.learners.api import learn, plot, resume
+from simpilco.learners.api import learn, open_run, plot, resume
 from simpilco.learners.config import LEARNERS, LearnerConfig
 from simpilco.learners.loop import LearningResult
-from simpilco.learners.rundir import RunDirectory, RunDirectoryError
+from simpilco.runs import RunDirectory, RunDirectoryError
 
 __all__ = [
     "LEARNERS",
@@ -17,6 +17,7 @@ __all__ = [
     "RunDirectory",
     "RunDirectoryError",
     "learn",
+    "open_run",
     "plot",
     "resume",
 ]

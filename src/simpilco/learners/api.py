@@ -14,10 +14,10 @@ from simpilco.learners.cache import enable_compilation_cache
 from simpilco.learners.config import LearnerConfig
 from simpilco.learners.loop import LearningResult, resolve_defaults, run_learning
 from simpilco.learners.progress import Reporter
-from simpilco.learners.rundir import RunDirectory, RunDirectoryError, to_json
+from simpilco.runs import RunDirectory, RunDirectoryError, to_json
 from simpilco.systems import System, get_system
 
-__all__ = ["learn", "resume", "plot"]
+__all__ = ["learn", "open_run", "plot", "resume"]
 
 
 def _system_document(system: System) -> dict[str, Any]:
@@ -47,6 +47,11 @@ def _check_same_system(run: RunDirectory, plant: System) -> None:
                 f"version of simpilco but the run was made with {stored[key]}; resuming "
                 "would mix two systems (start a new run instead)"
             )
+
+
+def open_run(path: str | os.PathLike) -> RunDirectory:
+    """An existing run directory, its configuration read as a :class:`LearnerConfig`."""
+    return RunDirectory.open(path, LearnerConfig.from_dict)
 
 
 def learn(
@@ -123,7 +128,7 @@ def resume(
             ``max_rollouts``, ``confirm_rollouts`` and ``plots``; raising the
             budget of a finished run continues it).
     """
-    run = RunDirectory.open(path)
+    run = open_run(path)
     allowed = {"max_rollouts", "confirm_rollouts", "plots"}
     bad = sorted(set(changes) - allowed)
     if bad:
@@ -144,5 +149,5 @@ def plot(path: str | os.PathLike) -> list[Path]:
     """Redraw every figure of a run directory; returns the files written."""
     from simpilco.learners.plots import plot_run
 
-    run = RunDirectory.open(path)
+    run = open_run(path)
     return plot_run(run, get_system(run.config.system, **run.config.system_overrides))

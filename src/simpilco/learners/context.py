@@ -18,7 +18,7 @@ from jax.flatten_util import ravel_pytree
 from simpilco.engine import RBFParams, RBFPolicy, SaturatingCost
 from simpilco.learners.config import LearnerConfig
 from simpilco.learners.progress import Reporter
-from simpilco.learners.rundir import RunDirectory
+from simpilco.runs import RunDirectory
 from simpilco.systems import System
 
 __all__ = ["CMA_PROGRESS", "LBFGS_PROGRESS", "LearningContext", "PURPOSES", "derived_seed"]

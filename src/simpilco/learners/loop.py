@@ -33,8 +33,8 @@ from simpilco.learners.context import LearningContext
 from simpilco.learners.model_fit import fit_dynamics_gp
 from simpilco.learners.policy_search import default_policy_iterations
 from simpilco.learners.progress import Reporter
-from simpilco.learners.rundir import RolloutRecord, RunDirectory
 from simpilco.learners.strategies import FirstPolicy, Learner, strategy
+from simpilco.runs import RolloutRecord, RunDirectory
 from simpilco.systems import System
 
 __all__ = ["LearningResult", "resolve_defaults", "run_centres", "run_learning", "summarise"]

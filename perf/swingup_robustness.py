@@ -15,15 +15,15 @@ position and nothing else), for each ``--seeds``:
    :func:`~simpilco.learners.initial_policy.refine_by_continuation`
    (``--stage-iterations`` L-BFGS iterations a stage).
 
-Session 9 found, with the same steps on the model fitted from real rollouts,
-that a CMA-ES swing-up with mean-start cost 4.5 had J = 38.5 (linearised) and
+With the same steps on the model fitted from real rollouts, an earlier measurement
+found that a CMA-ES swing-up with mean-start cost 4.5 had J = 38.5 (linearised) and
 36.5 (unscented) of 40 while sampled rollouts cost 17.4
 (``docs/notes/residual-correction.md``, "Where the k = 50 swing-up is lost").
 
 Usage::
 
-    .venv/bin/python benchmarks/swingup_robustness.py
-    .venv/bin/python benchmarks/swingup_robustness.py --generations 20 --samples 100 \\
+    .venv/bin/python perf/swingup_robustness.py
+    .venv/bin/python perf/swingup_robustness.py --generations 20 --samples 100 \\
         --stage-iterations 5 --seeds 0   # a smoke run, about a minute
 """
 
@@ -48,8 +48,8 @@ from simpilco.learners.initial_policy import (
     refine_by_continuation,
     sampled_costs,
 )
-from simpilco.learners.loop import default_centres
 from simpilco.learners.residual import ResidualFrame
+from simpilco.learners.strategies import strategy
 from simpilco.systems import get_system
 from simpilco.systems.rollout import Rollout
 
@@ -80,7 +80,7 @@ def main() -> None:
     model_system = _exact_band_model(system)
     model = simplified_model(model_system.simplified_step)
     angles = tuple(system.angle_indices)
-    policy = RBFPolicy.for_system(system, default_centres(system, "residual"))
+    policy = RBFPolicy.for_system(system, strategy("residual").default_centres(system))
     saturating = SaturatingCost.from_spec(system.cost)
     rng = np.random.default_rng(0)
     starts = system.sample_initial_states(rng, args.samples)
