@@ -1,12 +1,17 @@
-"""The simpilco command line: tables, simulate, and error reporting."""
+"""The simpilco command line: tables, simulate, generated learner flags, error reporting."""
 
+import argparse
+import json
 import subprocess
 import sys
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pytest
 
-from simpilco import cli
+from simpilco import __version__, cli
+from simpilco.cli import options
 from simpilco.systems import get_system, system_names
 
 
@@ -102,6 +107,11 @@ def test_usage_errors_and_help_return_codes(capsys):
     assert "simulate" in capsys.readouterr().out
 
 
+def test_version_prints_the_package_version(capsys):
+    assert cli.main(["--version"]) == 0
+    assert capsys.readouterr().out == f"simpilco {__version__}\n"
+
+
 def test_console_entry_exits_2_without_traceback(tmp_path):
     proc = subprocess.run(
         [sys.executable, "-m", "simpilco.cli", "simulate", "--set", "k=-1", "--out", str(tmp_path)],
@@ -150,3 +160,138 @@ def test_ci_runs_exactly_the_readmes_test_command():
     ci_lines = (root / ".ci" / "run").read_text().strip().splitlines()
     assert ci_lines[-1] == test
     assert "set -euo pipefail" in ci_lines and "rm -rf .venv" in ci_lines
+
+
+# ---- what --help loads -----------------------------------------------------------
+
+_LOADED = """
+import contextlib, io, json, sys
+import simpilco
+at_import = [m for m in ("jax", "matplotlib", "rich") if m in sys.modules]
+from simpilco.cli import main
+with contextlib.redirect_stdout(io.StringIO()):
+    code = main(sys.argv[1:])
+after = [m for m in ("jax", "matplotlib", "rich") if m in sys.modules]
+print(json.dumps({"code": code, "at_import": at_import, "after": after}))
+"""
+
+
+def _loaded_by(argv):
+    proc = subprocess.run(
+        [sys.executable, "-c", _LOADED, *argv], capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    assert result["code"] == 0
+    return set(result["at_import"]), set(result["after"])
+
+
+_LIGHT = [["--help"], ["--version"]] + [
+    [name, "--help"] for name in ("systems", "resume", "plot", "export", "benchmark-report")
+]
+_ROOT = "simpilco/__init__.py imports jax to switch it to float64"
+_HEAVY_PACKAGE = {
+    "simulate": "simpilco.systems (for its policy names) loads jax",
+    "learn": "simpilco.learners (for its option specifications) loads jax, matplotlib and rich",
+    "benchmark": "simpilco.benchmark (for its suite names) loads jax, matplotlib and rich",
+}
+
+
+@pytest.mark.parametrize("argv", _LIGHT, ids=" ".join)
+def test_help_loads_nothing_heavy_beyond_the_package_root(argv):
+    at_import, after = _loaded_by(argv)
+    assert after == at_import
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [pytest.param(argv, marks=pytest.mark.xfail(strict=True, reason=_ROOT)) for argv in _LIGHT]
+    + [
+        pytest.param(
+            [name, "--help"], marks=pytest.mark.xfail(strict=True, reason=f"{_ROOT}; {why}")
+        )
+        for name, why in _HEAVY_PACKAGE.items()
+    ],
+    ids=" ".join,
+)
+def test_help_does_not_import_jax(argv):
+    _, after = _loaded_by(argv)
+    assert after == set()
+
+
+# ---- learner flags generated from option specifications ----------------------------
+
+
+@dataclass(frozen=True)
+class _Spec:
+    name: str
+    type: type
+    default: Any
+    help: str
+    learners: tuple[str, ...]
+    choices: tuple[str, ...] | None = None
+
+
+_ALL = ("pilco", "difference", "residual")
+_STAND_IN = (
+    _Spec("max_rollouts", int, 15, "budget of real rollouts", _ALL),
+    _Spec("confirm_rollouts", int, 0, "iterations after the first success", _ALL),
+    _Spec("n_centres", int, 0, "RBF centres of the policy; 0 = automatic", _ALL),
+    _Spec("cma_sigma", float, 1.0, "initial CMA-ES step size", ("difference", "residual")),
+    _Spec("cma_anchor", bool, True, "anchor half the centres at 100 %", ("difference", "residual")),
+    _Spec("reference_inputs", bool, False, "the GP sees x^A_t", ("difference",)),
+    _Spec("correction", str, "force", "model correction", ("residual",), ("force", "none")),
+    _Spec("plots", bool, True, "write figures", _ALL),
+)
+
+
+def _stand_in_parser():
+    parser = argparse.ArgumentParser(prog="learn")
+    options.add_option_flags(parser, _STAND_IN, _ALL)
+    return parser
+
+
+def _given(*argv):
+    return options.given_options(_stand_in_parser().parse_args(argv), _STAND_IN)
+
+
+def test_generated_flags_pass_on_only_the_options_given():
+    assert _given() == {}
+    assert _given("--n-centres", "30", "--cma-sigma", "0.5", "--correction", "none") == {
+        "n_centres": 30,
+        "cma_sigma": 0.5,
+        "correction": "none",
+    }
+    assert _given("--no-cma-anchor", "--reference-inputs", "--no-plots") == {
+        "cma_anchor": False,
+        "reference_inputs": True,
+        "plots": False,
+    }
+
+
+def test_irregular_flags_of_0_1_0_are_aliases():
+    assert _given("--confirm", "2") == _given("--confirm-rollouts", "2") == {"confirm_rollouts": 2}
+    assert _given("--plain-cma") == _given("--no-cma-anchor") == {"cma_anchor": False}
+    assert options.flags(_STAND_IN[1]) == ("--confirm-rollouts", "--confirm")
+
+
+@pytest.mark.parametrize(
+    "argv", [["--correction", "held"], ["--n-centres", "many"], ["--cma-sigma", "wide"]]
+)
+def test_generated_flags_reject_a_bad_value_as_a_usage_error(argv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        _stand_in_parser().parse_args(argv)
+    assert exc.value.code == 2
+    assert argv[0] in capsys.readouterr().err
+
+
+def test_generated_help_says_what_a_value_means_whom_it_applies_to_and_its_default():
+    text = " ".join(_stand_in_parser().format_help().split())
+    assert "--n-centres N RBF centres of the policy; 0 = automatic (default: 0)" in text
+    assert "--cma-sigma X initial CMA-ES step size [difference, residual only] (default: 1.0)" in (
+        text
+    )
+    assert "--no-cma-anchor, --plain-cma anchor half the centres at 100 % [difference," in text
+    assert "--reference-inputs the GP sees x^A_t [difference only] (default: off)" in text
+    assert "--correction {force,none} model correction [residual only] (default: force)" in text
+    assert "--no-plots write figures (default: on)" in text
