@@ -292,6 +292,7 @@ def test_generated_help_says_what_a_value_means_whom_it_applies_to_and_its_defau
         text
     )
     assert "--no-cma-anchor, --plain-cma anchor half the centres at 100 % [difference," in text
-    assert "--reference-inputs the GP sees x^A_t [difference only] (default: off)" in text
+    on = "(default: off, this flag turns it on)"
+    assert f"--reference-inputs the GP sees x^A_t [difference only] {on}" in text
     assert "--correction {force,none} model correction [residual only] (default: force)" in text
-    assert "--no-plots write figures (default: on)" in text
+    assert "--no-plots write figures (default: on, this flag turns it off)" in text

@@ -70,7 +70,10 @@ def _help(spec: OptionSpecification, learners: Sequence[str]) -> str:
     text = spec.help
     if set(spec.learners) != set(learners):
         text += f" [{', '.join(spec.learners)} only]"
-    default = ("on" if spec.default else "off") if spec.type is bool else spec.default
+    if spec.type is bool:
+        default = "on, this flag turns it off" if spec.default else "off, this flag turns it on"
+    else:
+        default = spec.default
     return f"{text} (default: {default})".replace("%", "%%")
 
 
