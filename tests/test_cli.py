@@ -296,3 +296,69 @@ def test_generated_help_says_what_a_value_means_whom_it_applies_to_and_its_defau
     assert f"--reference-inputs the GP sees x^A_t [difference only] {on}" in text
     assert "--correction {force,none} model correction [residual only] (default: force)" in text
     assert "--no-plots write figures (default: on, this flag turns it off)" in text
+
+
+# ---- the learn and benchmark commands on the real option specifications ------------
+
+_FLAGS_OF_0_1_0 = [
+    (["--max-rollouts", "3"], "max_rollouts", 3),
+    (["--confirm", "2"], "confirm_rollouts", 2),
+    (["--initial-rollouts", "2"], "initial_rollouts", 2),
+    (["--n-centres", "30"], "n_centres", 30),
+    (["--policy-iterations", "5"], "policy_iterations", 5),
+    (["--gp-restarts", "0"], "gp_restarts", 0),
+    (["--gp-iterations", "50"], "gp_iterations", 50),
+    (["--inducing-inputs", "300"], "inducing_inputs", 300),
+    (["--cma-popsize", "8"], "cma_popsize", 8),
+    (["--cma-generations", "20"], "cma_generations", 20),
+    (["--cma-refine-iterations", "0"], "cma_refine_iterations", 0),
+    (["--cma-sigma", "0.5"], "cma_sigma", 0.5),
+    (["--plain-cma"], "cma_anchor", False),
+    (["--residual-moments", "unscented"], "residual_moments", "unscented"),
+    (["--correction", "none"], "correction", "none"),
+    (["--no-replan"], "replan", False),
+    (["--replan-select", "predicted"], "replan_select", "predicted"),
+    (["--reference-inputs"], "reference_inputs", True),
+    (["--no-plots"], "plots", False),
+]
+
+
+@pytest.mark.parametrize(("argv", "name", "value"), _FLAGS_OF_0_1_0, ids=lambda a: str(a))
+def test_learn_keeps_every_flag_of_0_1_0(argv, name, value):
+    from simpilco.learners.config import option_specs
+
+    args = cli.build_parser(("learn",)).parse_args(["learn", *argv])
+    assert options.given_options(args, option_specs()) == {name: value}
+
+
+def test_learn_has_one_flag_per_option_with_its_meaning_and_default(capsys):
+    from simpilco.learners.config import option_specs
+
+    assert cli.main(["learn", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "see LearnerConfig" not in text
+    for spec in option_specs():
+        assert options.flags(spec)[0] in text
+        assert spec.help.split()[0] in text
+    assert "(default: 0)" in text and "[residual only]" in text
+
+
+def test_an_option_of_another_learner_is_an_error_only_when_given(tmp_path, capsys):
+    out = tmp_path / "never"
+    argv = ["learn", "--learner", "pilco", "--correction", "none", "--out", str(out)]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "correction" in err and "residual" in err
+    assert "Traceback" not in err
+    assert not out.exists()
+    args = cli.build_parser(("learn",)).parse_args(["learn", "--learner", "pilco"])
+    assert "correction" not in vars(args)
+
+
+def test_benchmark_learner_options_are_checked_against_the_learn_options(tmp_path, capsys):
+    out = tmp_path / "b"
+    assert cli.main(["benchmark", "--out", str(out), "--learner-option", "nope=1"]) == 2
+    err = capsys.readouterr().err
+    assert "--learner-option 'nope' is not a learner option; choose from" in err
+    assert "cma_sigma" in err and "n_centres" in err
+    assert not out.exists()

@@ -28,6 +28,24 @@ def _package() -> ModuleType:
     return package
 
 
+def _check_option_names(items: list[str] | None) -> None:
+    """Every ``--learner-option NAME=VALUE`` names an option of ``simpilco learn``.
+
+    Its value, and whether the benchmark leaves the option to the user, the
+    benchmark settings check.
+    """
+    from simpilco.learners.config import option_specs
+
+    names = [spec.name for spec in option_specs()]
+    for item in items or ():
+        name, sep, _ = item.partition("=")
+        if sep and name.strip() not in names:
+            raise ConfigError(
+                f"--learner-option {name.strip()!r} is not a learner option; "
+                f"choose from {', '.join(names)}"
+            )
+
+
 def configure_benchmark(p: argparse.ArgumentParser) -> None:
     """Suite, learners, seeds, budgets, workers and per-run learner options."""
     suites = _package().SUITES
@@ -100,6 +118,7 @@ def run_benchmark(args: argparse.Namespace) -> int:
             f"--quick runs the quick suite; it cannot be combined with --suite {args.suite}"
         )
     suite = "quick" if args.quick else (args.suite or "thesis")
+    _check_option_names(args.learner_options)
     settings = package.BenchmarkSettings.resolve(
         suite,
         learners=args.learners,

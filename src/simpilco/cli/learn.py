@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from simpilco.cli.common import add_system_args, parse_overrides
+from simpilco.cli.options import add_option_flags, given_options
 
 if TYPE_CHECKING:
     from simpilco.learners import LearningResult
@@ -26,19 +27,12 @@ __all__ = [
 
 def configure_learn(p: argparse.ArgumentParser) -> None:
     """The system, learner, seed and run directory, then one flag per learner option."""
-    from simpilco.learners.config import (
-        CORRECTIONS,
-        LEARNERS,
-        REPLAN_SELECTIONS,
-        RESIDUAL_METHODS,
-        LearnerConfig,
-    )
+    from simpilco.learners.config import LEARNERS, LearnerConfig, option_specs
 
-    defaults = LearnerConfig()
     add_system_args(p)
     p.add_argument(
         "--learner",
-        default=defaults.learner,
+        default=LearnerConfig().learner,
         help=f"one of {', '.join(LEARNERS)} (default %(default)s)",
     )
     p.add_argument("--seed", type=int, default=0, help="random seed (default %(default)s)")
@@ -48,83 +42,8 @@ def configure_learn(p: argparse.ArgumentParser) -> None:
         default=None,
         help="run directory, new or empty (default runs/<learner>-<system>-seed<seed>-<time>)",
     )
-    p.add_argument(
-        "--max-rollouts",
-        type=int,
-        default=defaults.max_rollouts,
-        help="budget of real rollouts, initial ones included (default %(default)s)",
-    )
-    p.add_argument(
-        "--confirm",
-        dest="confirm_rollouts",
-        type=int,
-        default=defaults.confirm_rollouts,
-        help="further iterations after the first success (default %(default)s)",
-    )
-    for name in (
-        "initial_rollouts",
-        "n_centres",
-        "policy_iterations",
-        "gp_restarts",
-        "gp_iterations",
-        "inducing_inputs",
-        "cma_popsize",
-        "cma_generations",
-        "cma_refine_iterations",
-    ):
-        p.add_argument(
-            "--" + name.replace("_", "-"),
-            type=int,
-            default=getattr(defaults, name),
-            help="see LearnerConfig (default %(default)s)",
-        )
-    p.add_argument(
-        "--cma-sigma",
-        type=float,
-        default=defaults.cma_sigma,
-        help="initial CMA-ES step size (default %(default)s)",
-    )
-    p.add_argument(
-        "--plain-cma",
-        dest="cma_anchor",
-        action="store_false",
-        help="difference: plain CMA-ES on every policy parameter (the thesis') instead of "
-        "the goal-LQR-anchored search",
-    )
-    p.add_argument(
-        "--residual-moments",
-        choices=RESIDUAL_METHODS,
-        default=defaults.residual_moments,
-        help="residual: push the state distribution through the simplified model by "
-        "linearisation or the unscented transform (default %(default)s)",
-    )
-    p.add_argument(
-        "--correction",
-        choices=CORRECTIONS,
-        default=defaults.correction,
-        help="residual: fit a force on the actuated coordinates before the GP (force) or "
-        "not (none) (default %(default)s)",
-    )
-    p.add_argument(
-        "--no-replan",
-        dest="replan",
-        action="store_false",
-        help="residual: do not rerun CMA-ES on the corrected model each iteration",
-    )
-    p.add_argument(
-        "--replan-select",
-        choices=REPLAN_SELECTIONS,
-        default=defaults.replan_select,
-        help="residual: pick the replanned policy by its predicted J (predicted) or by "
-        "sampled rollouts of the corrected model and GP mean (sampled) (default %(default)s)",
-    )
-    p.add_argument(
-        "--reference-inputs",
-        action="store_true",
-        help="difference: the GP also sees the reference state x^A_t (beyond the thesis)",
-    )
-    p.add_argument("--no-plots", action="store_true", help="write no figures")
     p.add_argument("--quiet", action="store_true", help="print no progress")
+    add_option_flags(p, option_specs(), LEARNERS)
 
 
 def _print_result(result: LearningResult) -> None:
@@ -159,6 +78,7 @@ def run_learn(args: argparse.Namespace) -> int:
     import time
 
     from simpilco.learners import learn
+    from simpilco.learners.config import option_specs
 
     out = args.out
     if out is None:
@@ -166,29 +86,6 @@ def run_learn(args: argparse.Namespace) -> int:
         out = (
             Path("runs") / f"{args.learner}-{args.system.replace('/', '-')}-seed{args.seed}-{stamp}"
         )
-    options = {
-        name: getattr(args, name)
-        for name in (
-            "max_rollouts",
-            "confirm_rollouts",
-            "initial_rollouts",
-            "n_centres",
-            "policy_iterations",
-            "gp_restarts",
-            "gp_iterations",
-            "inducing_inputs",
-            "cma_popsize",
-            "cma_generations",
-            "cma_refine_iterations",
-            "cma_sigma",
-            "cma_anchor",
-            "residual_moments",
-            "reference_inputs",
-            "correction",
-            "replan",
-            "replan_select",
-        )
-    }
     try:
         result = learn(
             args.system,
@@ -197,8 +94,7 @@ def run_learn(args: argparse.Namespace) -> int:
             out,
             quiet=args.quiet,
             system_overrides=parse_overrides(args.overrides),
-            plots=not args.no_plots,
-            **options,
+            **given_options(args, option_specs()),
         )
     except KeyboardInterrupt:
         return _interrupted(out)
