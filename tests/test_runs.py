@@ -79,7 +79,7 @@ def test_a_new_metrics_line_puts_details_before_the_seconds():
 def test_the_summary_round_trips_what_the_loop_writes(tmp_path):
     run = make_run(tmp_path / "run", [INITIAL, POLICY])
     system = get_system("pendulum-spring/k100")
-    run.write_summary(summarise(run.config, system, [INITIAL, {**POLICY, "success": True}]))
+    run.write_summary(summarise(run.config, system, [INITIAL, {**POLICY, "success": True}], 1))
     text = (run.path / "summary.json").read_text()
     summary = read_run(run.path).summary
     assert to_json(summary.to_json()) == text
