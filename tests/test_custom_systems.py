@@ -19,7 +19,7 @@ from simpilco.cli import main
 from simpilco.errors import ConfigError
 from simpilco.learners import resume
 from simpilco.systems import CostSpec, Rollout, RolloutError, UserSystem, get_system
-from simpilco.systems.custom import checked_rollout
+from simpilco.systems.user_rollout import checked_rollout
 
 FACTORY = """
 import os
@@ -151,9 +151,9 @@ def _python_if(x, u):
 @pytest.mark.parametrize(
     ("changes", "message"),
     [
-        ({"dt": 0.0}, "dt \\(control period, s\\) must be finite and > 0"),
+        ({"dt": 0.0}, "dt \\(control period, s\\) must be > 0, got 0.0"),
         ({"horizon": 2.5}, "horizon .* must be an integer >= 1"),
-        ({"u_max": -1}, "u_max .* must be finite and > 0"),
+        ({"u_max": -1}, "u_max .* must be > 0, got -1.0"),
         ({"init_mean": [[0.0, 1.0]]}, "init_mean must have shape one-dimensional"),
         ({"init_std": (0.1, -1.0)}, "init_std must be >= 0"),
         (

@@ -127,7 +127,7 @@ def test_spring_torque_is_minus_the_slope_of_its_potential():
     p = get_system("pendulum-spring/k200").physics.params(get_system("pendulum-spring/k200").config)
 
     def potential(phi):
-        return 0.5 * p["k"] * pendulum.spring_compression(phi, p) ** 2
+        return 0.5 * p.k * pendulum.spring_compression(phi, p) ** 2
 
     for phi in np.linspace(np.pi - 0.29, np.pi + 0.29, 13):
         slope = jax.grad(potential)(phi)
@@ -170,7 +170,7 @@ def test_cartpole_matches_the_lagrangian_mass_matrix_form():
     # M(q) q'' = rhs from L = T - V with q = (x, theta), written out independently.
     s = get_system("cartpole-band/k120")
     p = s.physics.params(s.config)
-    M, m, l, b, g, k = (p[n] for n in ("M", "m", "l", "b", "g", "k"))
+    M, m, l, b, g, k = p.m_cart, p.m_pole, p.l, p.b, p.g, p.k
     rng = np.random.default_rng(2)
     for _ in range(30):
         xc, dxc, dth, th = rng.normal(size=4) * [1, 2, 3, 2]
@@ -227,7 +227,7 @@ def test_the_inverted_position_is_an_equilibrium(name):
         assert float(pendulum.spring_compression(np.pi, p)) > 0.0
     f = np.asarray(s.physics.derivative(jnp.asarray(up), jnp.zeros(1), p))
     assert np.max(np.abs(f)) < 1e-12
-    x1 = np.asarray(s._real_step(up, np.zeros(1)))
+    x1 = np.asarray(s.real.step(up, np.zeros(1)))
     assert np.max(np.abs(x1 - up)) < 1e-12
 
 

@@ -36,18 +36,25 @@ with ``dE/dt = u dx_c - b dx_c^2``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from simpilco.systems import _validate as v
+from simpilco.systems import validate as v
 from simpilco.systems.render import draw_cartpole
 from simpilco.systems.spec import CostSpec, Physics, SuccessSpec
 
-__all__ = ["CARTPOLE", "CartPoleBandConfig", "band_force", "derivative", "energy"]
+__all__ = [
+    "CARTPOLE",
+    "CartPoleBandConfig",
+    "CartPoleParams",
+    "band_force",
+    "derivative",
+    "energy",
+]
 
 
 @dataclass(frozen=True)
@@ -98,22 +105,42 @@ class CartPoleBandConfig:
         v.check_common(self, dim=4)
 
 
-def params(cfg: CartPoleBandConfig) -> dict[str, float]:
-    """Physical parameters read by :func:`derivative` and :func:`energy`."""
-    return {"M": cfg.m_cart, "m": cfg.m_pole, "l": cfg.l, "b": cfg.b, "g": cfg.g, "k": cfg.k}
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class CartPoleParams:
+    """The physical parameters that :func:`derivative` and :func:`energy` read.
+
+    A JAX pytree whose leaves are the numbers, so the dynamics can be jitted
+    with the parameters traced and differentiated with respect to them.
+    The fields are those of :class:`CartPoleBandConfig` of the same name
+    (``m_cart`` is M, ``m_pole`` is m in the equations above).
+    """
+
+    m_cart: float
+    m_pole: float
+    l: float
+    b: float
+    g: float
+    k: float
 
 
-def band_force(x_cart, p) -> jax.Array:
+def params(cfg: CartPoleBandConfig) -> CartPoleParams:
+    """The :class:`CartPoleParams` of a configuration."""
+    return CartPoleParams(*(getattr(cfg, f.name) for f in fields(CartPoleParams)))
+
+
+def band_force(x_cart, p: CartPoleParams) -> jax.Array:
     """Horizontal force (N) of the band on the cart: ``-k x_c``."""
-    return -p["k"] * x_cart
+    return -p.k * x_cart
 
 
-def derivative(x: jax.Array, u: jax.Array, p) -> jax.Array:
-    """``d/dt [x_c, dx_c, dtheta, theta]`` for state x (4,) and force u (1,)."""
+def derivative(x: jax.Array, u: jax.Array, p: CartPoleParams) -> jax.Array:
+    """``d/dt [x_c, dx_c, dtheta, theta]`` for state x (4,) and force u (1,)
+    (the equations of the module docstring, ``F = u - b dx_c - k x_c``)."""
     xc, dxc, dth, th = x[0], x[1], x[2], x[3]
-    M, m, l, g = p["M"], p["m"], p["l"], p["g"]
+    M, m, l, g = p.m_cart, p.m_pole, p.l, p.g
     s, c = jnp.sin(th), jnp.cos(th)
-    force = u[0] - p["b"] * dxc + band_force(xc, p)
+    force = u[0] - p.b * dxc + band_force(xc, p)
     ddx = (4.0 * force + 3.0 * m * g * s * c + 2.0 * m * l * dth**2 * s) / (
         4.0 * (M + m) - 3.0 * m * c**2
     )
@@ -121,15 +148,15 @@ def derivative(x: jax.Array, u: jax.Array, p) -> jax.Array:
     return jnp.stack([dxc, ddx, ddth, dth])
 
 
-def energy(x, p) -> jax.Array:
+def energy(x, p: CartPoleParams) -> jax.Array:
     """Total energy (J) of states (..., 4), band potential ``k x_c^2 / 2`` included."""
     x = jnp.asarray(x)
     xc, dxc, dth, th = x[..., 0], x[..., 1], x[..., 2], x[..., 3]
-    M, m, l = p["M"], p["m"], p["l"]
+    M, m, l = p.m_cart, p.m_pole, p.l
     kinetic = (
         0.5 * (M + m) * dxc**2 + 0.5 * m * l * dxc * dth * jnp.cos(th) + m * l**2 * dth**2 / 6.0
     )
-    potential = -0.5 * m * p["g"] * l * jnp.cos(th) + 0.5 * p["k"] * xc**2
+    potential = -0.5 * m * p.g * l * jnp.cos(th) + 0.5 * p.k * xc**2
     return kinetic + potential
 
 

@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from simpilco.errors import ConfigError
+from simpilco.systems import validate as v
 
 __all__ = ["GymRollout", "unwrap_angles"]
 
@@ -81,20 +82,13 @@ class GymRollout:
         reset: Callable[[Any, int, np.ndarray | None], Any] | None = None,
         make_kwargs: dict[str, Any] | None = None,
     ):
-        if isinstance(horizon, bool) or not isinstance(horizon, int) or horizon < 1:
-            raise ConfigError(f"horizon must be an integer >= 1, got {horizon!r}")
-        if isinstance(repeat, bool) or not isinstance(repeat, int) or repeat < 1:
-            raise ConfigError(f"repeat must be an integer >= 1, got {repeat!r}")
-        scale = np.atleast_1d(np.asarray(action_scale, dtype=float))
-        if scale.ndim != 1 or not np.all(np.isfinite(scale)) or np.any(scale == 0):
-            raise ConfigError(f"action_scale must be finite and non-zero, got {action_scale!r}")
         self._env_arg = env
         self._make_kwargs = dict(make_kwargs or {})
         self._env = None if isinstance(env, str) else env
-        self.horizon = horizon
+        self.horizon = v.integer("horizon", horizon, ge=1)
+        self.repeat = v.integer("repeat", repeat, ge=1)
+        self.action_scale = v.nonzero("action_scale", action_scale)
         self.observation_to_state = observation_to_state
-        self.action_scale = scale
-        self.repeat = repeat
         self.unwrap = tuple(int(i) for i in unwrap)
         self.reset = reset
         if self._env is not None:

@@ -99,7 +99,7 @@ class _SystemEnv(gym.Env):
         self.system = System(f"{type(self).__name__}", config)
         self.render_mode = render_mode
         self.metadata = {**type(self).metadata, "render_fps": max(1, round(1.0 / config.dt))}
-        limits = self.system.state_limits
+        limits = self.system.state_limits.copy()
         limits[list(self.system.angle_indices)] = ANGLE_LIMIT
         self._limits = limits
         u = self.system.u_max
@@ -130,7 +130,7 @@ class _SystemEnv(gym.Env):
         u = np.clip(
             np.asarray(action, dtype=float).reshape(-1), -self.system.u_max, self.system.u_max
         )
-        self._state = self.system._real_step(self._state, u)
+        self._state = self.system.real.step(self._state, u)
         self._steps += 1
         obs = self._observe()
         reward = -float(self.system.cost_of(obs[None])[0])

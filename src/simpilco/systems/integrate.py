@@ -19,7 +19,8 @@ autodiff supports).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -33,8 +34,9 @@ __all__ = [
     "open_loop_trajectory",
 ]
 
-Derivative = Callable[[jax.Array, jax.Array, Mapping[str, float]], jax.Array]
-"""``f(x (D,), u (F,), params) -> dx/dt (D,)``."""
+Derivative = Callable[[jax.Array, jax.Array, Any], jax.Array]
+"""``f(x (D,), u (F,), params) -> dx/dt (D,)``; ``params`` is a pytree of the physical
+parameters (a :class:`~simpilco.systems.pendulum.PendulumParams`, say)."""
 
 Force = Callable[[jax.Array, jax.Array], jax.Array]
 """``force(x (D,), u (F,)) -> (F,)``: added to the control (``simplified_step_forced``)."""
@@ -49,7 +51,7 @@ def rk4_hold_step(
     derivative: Derivative,
     x: jax.Array,
     u: jax.Array,
-    params: Mapping[str, float],
+    params: Any,
     dt: float,
     u_max: float,
     substeps: int,

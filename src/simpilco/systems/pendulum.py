@@ -31,19 +31,20 @@ and ``dE/dt = u dphi - b dphi^2``. With ``k = 0`` this is PILCO's pendulum.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from simpilco.systems import _validate as v
+from simpilco.systems import validate as v
 from simpilco.systems.render import draw_pendulum
 from simpilco.systems.spec import CostSpec, Physics, SuccessSpec
 
 __all__ = [
     "PENDULUM",
+    "PendulumParams",
     "PendulumSpringConfig",
     "derivative",
     "energy",
@@ -102,42 +103,61 @@ class PendulumSpringConfig:
         v.check_common(self, dim=2)
 
 
-def params(cfg: PendulumSpringConfig) -> dict[str, float]:
-    """Physical parameters read by :func:`derivative` and :func:`energy`."""
-    return {"m": cfg.m, "l": cfg.l, "b": cfg.b, "g": cfg.g, "k": cfg.k, "delta": cfg.delta}
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class PendulumParams:
+    """The physical parameters that :func:`derivative` and :func:`energy` read.
+
+    A JAX pytree whose leaves are the numbers, so the dynamics can be jitted
+    with the parameters traced and differentiated with respect to them.
+    The fields are those of :class:`PendulumSpringConfig` of the same name.
+    """
+
+    m: float
+    l: float
+    b: float
+    g: float
+    k: float
+    delta: float
 
 
-def spring_compression(phi, p) -> jax.Array:
+def params(cfg: PendulumSpringConfig) -> PendulumParams:
+    """The :class:`PendulumParams` of a configuration."""
+    return PendulumParams(*(getattr(cfg, f.name) for f in fields(PendulumParams)))
+
+
+def spring_compression(phi, p: PendulumParams) -> jax.Array:
     """Compression ``c = max(0, l(-cos phi - cos delta))`` (m) of the spring."""
-    return jnp.maximum(0.0, p["l"] * (-jnp.cos(phi) - jnp.cos(p["delta"])))
+    return jnp.maximum(0.0, p.l * (-jnp.cos(phi) - jnp.cos(p.delta)))
 
 
-def spring_force(phi, p) -> jax.Array:
+def spring_force(phi, p: PendulumParams) -> jax.Array:
     """Vertical force (N) of the spring on the tip: ``-k c`` (down), 0 out of contact."""
-    return -p["k"] * spring_compression(phi, p)
+    return -p.k * spring_compression(phi, p)
 
 
-def spring_torque(phi, p) -> jax.Array:
+def spring_torque(phi, p: PendulumParams) -> jax.Array:
     """Torque (N m) of the spring about the pivot: ``-k c l sin(phi)``."""
-    return spring_force(phi, p) * p["l"] * jnp.sin(phi)
+    return spring_force(phi, p) * p.l * jnp.sin(phi)
 
 
-def derivative(x: jax.Array, u: jax.Array, p) -> jax.Array:
-    """``d/dt [dphi, phi]`` for state x (2,) and torque u (1,)."""
+def derivative(x: jax.Array, u: jax.Array, p: PendulumParams) -> jax.Array:
+    """``d/dt [dphi, phi]`` for state x (2,) and torque u (1,):
+    ``ddphi = (u - b dphi - m g l sin(phi) / 2 + tau_s) / (m l^2 / 3)``."""
     dphi, phi = x[0], x[1]
-    inertia = p["m"] * p["l"] ** 2 / 3.0
-    gravity = 0.5 * p["m"] * p["g"] * p["l"] * jnp.sin(phi)
-    ddphi = (u[0] - p["b"] * dphi - gravity + spring_torque(phi, p)) / inertia
+    inertia = p.m * p.l**2 / 3.0
+    gravity = 0.5 * p.m * p.g * p.l * jnp.sin(phi)
+    ddphi = (u[0] - p.b * dphi - gravity + spring_torque(phi, p)) / inertia
     return jnp.stack([ddphi, dphi])
 
 
-def energy(x, p) -> jax.Array:
+def energy(x, p: PendulumParams) -> jax.Array:
     """Total energy (J) of states (..., 2), spring potential ``k c^2 / 2`` included."""
     x = jnp.asarray(x)
     dphi, phi = x[..., 0], x[..., 1]
-    kinetic = 0.5 * (p["m"] * p["l"] ** 2 / 3.0) * dphi**2
-    potential = -0.5 * p["m"] * p["g"] * p["l"] * jnp.cos(phi)
-    return kinetic + potential + 0.5 * p["k"] * spring_compression(phi, p) ** 2
+    kinetic = 0.5 * (p.m * p.l**2 / 3.0) * dphi**2
+    potential = -0.5 * p.m * p.g * p.l * jnp.cos(phi)
+    return kinetic + potential + 0.5 * p.k * spring_compression(phi, p) ** 2
 
 
 def swing(x: np.ndarray, cfg: PendulumSpringConfig, gain: float = 3.0) -> float:

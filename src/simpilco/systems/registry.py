@@ -18,7 +18,7 @@ name                          k      u_max   dt (s)   T (s)
 ``pendulum-spring``, ``cartpole-band``, ``pendulum-mismatch`` and
 ``cartpole-mismatch`` alone mean the first (k100, k25).
 
-The ``*-mismatch`` configurations (issue 7's model-mismatch suite) are what
+The ``*-mismatch`` configurations (the model-mismatch suite) are what
 real robots look like: besides the missing spring or band, the simplified
 model has wrong masses and lengths and no friction (:data:`MODEL_ERRORS`).
 ``pendulum-mismatch/k100`` is ``pendulum-spring/k100`` with pivot friction
@@ -38,7 +38,8 @@ import dataclasses
 
 from simpilco.errors import ConfigError, UnknownSystemError
 from simpilco.systems.cartpole import CartPoleBandConfig
-from simpilco.systems.custom import UserSystem, is_user_spec, load_user_system
+from simpilco.systems.custom import UserSystem
+from simpilco.systems.loader import is_user_spec, load_user_system
 from simpilco.systems.pendulum import PendulumSpringConfig
 from simpilco.systems.system import Config, System
 

@@ -14,7 +14,7 @@ with ``M = tip_matrix`` (2, D + 2A), ``p* = target`` and ``w = width``.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -100,8 +100,9 @@ class Physics:
         angle_indices: state coordinates that are angles.
         state_limits: generous bound on ``|x_i|`` per coordinate beyond which a
             trajectory has left its physical bounds (``inf``: unbounded).
-        params: ``config -> {name: float}``, the physical parameters that
-            ``derivative`` reads (stiffness ``k`` included).
+        params: ``config -> params``, the physical parameters that
+            ``derivative`` and ``energy`` read (stiffness ``k`` included), a
+            frozen dataclass registered as a JAX pytree whose leaves are the numbers.
         derivative: ``f(x, u, params) -> dx/dt`` in JAX.
         energy: ``(states, params) -> E``, total mechanical energy (J) in JAX,
             spring or band potential included.
@@ -117,9 +118,9 @@ class Physics:
     control_names: tuple[str, ...]
     angle_indices: tuple[int, ...]
     state_limits: tuple[float, ...]
-    params: Callable[[Any], dict[str, float]]
+    params: Callable[[Any], Any]
     derivative: Derivative
-    energy: Callable[[Any, Mapping[str, float]], Any]
+    energy: Callable[[Any, Any], Any]
     cost: Callable[[Any], CostSpec]
     success: SuccessSpec
     draw: Callable[[Any, np.ndarray, Any], None]
