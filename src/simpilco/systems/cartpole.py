@@ -36,7 +36,7 @@ with ``dE/dt = u dx_c - b dx_c^2``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import ClassVar
 
 import jax
@@ -126,7 +126,7 @@ class CartPoleParams:
 
 def params(cfg: CartPoleBandConfig) -> CartPoleParams:
     """The :class:`CartPoleParams` of a configuration."""
-    return CartPoleParams(*(getattr(cfg, f.name) for f in fields(CartPoleParams)))
+    return CartPoleParams(m_cart=cfg.m_cart, m_pole=cfg.m_pole, l=cfg.l, b=cfg.b, g=cfg.g, k=cfg.k)
 
 
 def band_force(x_cart, p: CartPoleParams) -> jax.Array:

@@ -31,7 +31,7 @@ and ``dE/dt = u dphi - b dphi^2``. With ``k = 0`` this is PILCO's pendulum.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import ClassVar
 
 import jax
@@ -123,7 +123,7 @@ class PendulumParams:
 
 def params(cfg: PendulumSpringConfig) -> PendulumParams:
     """The :class:`PendulumParams` of a configuration."""
-    return PendulumParams(*(getattr(cfg, f.name) for f in fields(PendulumParams)))
+    return PendulumParams(m=cfg.m, l=cfg.l, b=cfg.b, g=cfg.g, k=cfg.k, delta=cfg.delta)
 
 
 def spring_compression(phi, p: PendulumParams) -> jax.Array:

@@ -122,6 +122,11 @@ class System(ComposedSystem):
         """Tip distance (m) from the target allowed over the last second: 0.1 m."""
         return self.physics.success.radius
 
+    def _real_step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """True next state of the real system (:meth:`Simulator.step`), for tests that
+        compare a model with the real dynamics one period at a time."""
+        return self.real.step(x, u)
+
     def energy(self, x) -> np.ndarray:
         """Total mechanical energy (J) of the *real* system (spring/band included), (...)."""
         return np.asarray(self.physics.energy(jnp.asarray(x, dtype=float), self.real.params))
