@@ -181,12 +181,16 @@ def test_bad_settings_name_the_option_and_its_range(options, message):
         BenchmarkSettings.resolve("thesis", **options)
 
 
-def test_learner_options_reach_every_run_and_the_recorded_command(tmp_path):
+def test_learner_options_reach_every_run_they_apply_to_and_the_recorded_command(tmp_path):
     settings = BenchmarkSettings.resolve(
-        "baselines", learner_options=["inducing_inputs=300", "residual_moments=unscented"]
+        "thesis",
+        learners="pilco,residual",
+        learner_options=["inducing_inputs=300", "residual_moments=unscented"],
     )
     assert all(r.options["inducing_inputs"] == 300 for r in settings.runs())
-    assert all(r.options["residual_moments"] == "unscented" for r in settings.runs())
+    residual = [r for r in settings.runs() if r.learner == "residual"]
+    assert residual and all(r.options["residual_moments"] == "unscented" for r in residual)
+    assert all("residual_moments" not in r.options for r in settings.runs() if r not in residual)
     command = settings.command()
     assert "--learner-option inducing_inputs=300" in command
     assert "--learner-option 'residual_moments=\"unscented\"'" in command

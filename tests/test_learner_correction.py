@@ -13,9 +13,9 @@ from tiny_budgets import TINY_CMA
 
 from simpilco.errors import ConfigError
 from simpilco.learners import LearnerConfig, learn, resume
-from simpilco.learners.correction import CorrectedSystem, fit_correction
+from simpilco.learners.correction import CorrectedSystem, corrected_step, fit_correction
 from simpilco.learners.initial_policy import CONTINUATION_SCALES
-from simpilco.systems import get_system
+from simpilco.systems import LearningSystem, get_system
 
 # Basis b(x, u) of the cart-pole: [x_c, dx_c, dtheta, u, sin theta, cos theta, 1].
 CART_POSITION, CART_VELOCITY = 0, 1
@@ -208,3 +208,21 @@ def test_residual_with_the_force_resumes_to_the_same_result(tmp_path):
     with np.load(a.run_dir / name) as x, np.load(b.run_dir / name) as y:
         for key in ("centres", "targets", "correction_weights"):
             np.testing.assert_array_equal(x[key], y[key])
+
+
+def test_the_corrected_system_wraps_the_systems_model_and_declares_the_learning_interface():
+    system = get_system("cartpole-band/k25")
+    rng = np.random.default_rng(0)
+    weights = rng.normal(size=(7, 1))  # [x, dx, dtheta, u, sin, cos, 1] -> force
+    corrected = CorrectedSystem(system, weights)
+    assert isinstance(corrected, LearningSystem)
+    assert corrected.task is system.task and corrected.real is system.real
+    x, u = rng.normal(size=4), np.array([1.5])
+    expected = corrected_step(system, weights, x, u)
+    np.testing.assert_array_equal(corrected.simplified_step(x, u), expected)
+    np.testing.assert_array_equal(corrected.model.step(x, u), expected)
+    zero = corrected.simplified_step_forced(x, u, lambda xi, ui: jnp.zeros(1))
+    np.testing.assert_allclose(zero, expected, rtol=1e-14, atol=1e-14)
+    push = corrected.simplified_step_forced(x, u, lambda xi, ui: jnp.full(1, 2.0))
+    shifted = corrected_step(system, weights + np.eye(7)[-1:].T * 2.0, x, u)
+    np.testing.assert_allclose(push, shifted, rtol=1e-12, atol=1e-12)

@@ -15,21 +15,21 @@ from simpilco.learners.config import LearnerConfig
 from simpilco.learners.loop import LearningResult, resolve_defaults, run_learning
 from simpilco.learners.progress import Reporter
 from simpilco.runs import RunDirectory, RunDirectoryError, to_json
-from simpilco.systems import System, get_system
+from simpilco.systems import LearningSystem, get_system
 
 __all__ = ["learn", "open_run", "plot", "resume"]
 
 
-def _system_document(system: System) -> dict[str, Any]:
+def _system_document(system: LearningSystem) -> dict[str, Any]:
     """The system as ``config.json`` records it: name, configuration and model error."""
     return {
         "name": system.name,
         "config": dataclasses.asdict(system.config),
-        "model_error": dict(getattr(system, "model_error", ())),
+        "model_error": dict(system.model_error),
     }
 
 
-def _check_same_system(run: RunDirectory, plant: System) -> None:
+def _check_same_system(run: RunDirectory, plant: LearningSystem) -> None:
     """``resume`` must continue with the system the run was made with.
 
     A named system is rebuilt from its name and overrides; if this version

@@ -19,7 +19,7 @@ from simpilco.engine import RBFParams, RBFPolicy, SaturatingCost
 from simpilco.learners.config import LearnerConfig
 from simpilco.learners.progress import Reporter
 from simpilco.runs import RunDirectory
-from simpilco.systems import System
+from simpilco.systems import LearningSystem
 
 __all__ = ["CMA_PROGRESS", "LBFGS_PROGRESS", "LearningContext", "PURPOSES", "derived_seed"]
 
@@ -59,7 +59,7 @@ class LearningContext:
 
     run: RunDirectory
     config: LearnerConfig
-    system: System
+    system: LearningSystem
     reporter: Reporter
     policy: RBFPolicy
     cost: SaturatingCost

@@ -26,9 +26,9 @@ itself is not clipped, a band can pull harder than the motor):
 
 integrated as the simplified model is (RK4 sub-steps, ``d_W`` at every
 stage). For the band cart-pole ``d_W = -k x_c`` is then the real system.
-Until session 7 the force was held at ``d_W(x_t, \\bar u)`` over the period
-(``held=True``, kept for runs made then): a restoring force held over a
-step adds energy, and with the exact band the model's cart oscillation
+The first ``residual`` runs of version 0.1.0 held the force at
+``d_W(x_t, \\bar u)`` over the period (``held=True``, kept for those runs):
+a restoring force held over a step adds energy, and with the exact band the model's cart oscillation
 grew from 0.2 m to 4.1 m in 40 steps on ``cartpole-band/k50`` (the real
 one stays within 0.2 m), which the fit could only partly offset with
 other coefficients.
@@ -69,12 +69,10 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from simpilco.engine.propagation import dynamics_features
-from simpilco.systems.integrate import open_loop_trajectory
+from simpilco.systems import LearningSystem
+from simpilco.systems.composed import ComposedSystem
 
-__all__ = ["CORRECTIONS", "Correction", "CorrectedSystem", "fit_correction"]
-
-CORRECTIONS = ("force", "none")
-"""``residual``'s model corrections: the fitted force of this module, or none."""
+__all__ = ["Correction", "CorrectedSystem", "corrected_step", "fit_correction"]
 
 RIDGE = 1e-4
 """``lambda`` of the module docstring."""
@@ -102,20 +100,27 @@ def _basis(x, u, angles):
     return jnp.concatenate([phi, jnp.ones(1, dtype=phi.dtype)])
 
 
-def corrected_step(system, weights, x, u, held: bool = False):
+def corrected_step(system, weights, x, u, held: bool = False, extra=None):
     """``f_W(x, u)`` of the module docstring (pure JAX); ``held``: the force of ``(x, u)``
-    held over the period (as before session 7)."""
+    held over the period (the model of version 0.1.0's first ``residual`` runs);
+    ``extra(x, u)``, if given, a further force added to the fitted one."""
     x = jnp.asarray(x, dtype=float)
     u = jnp.clip(jnp.reshape(jnp.asarray(u, dtype=x.dtype), (-1,)), -system.u_max, system.u_max)
     angles = tuple(system.angle_indices)
 
-    def force(xi, ui):
+    def fitted(xi, ui):
         return _basis(xi, ui, angles) @ weights
 
+    force = fitted
     if held:
-        start = force(x, u)
-        return system.simplified_step_forced(x, u, lambda _x, _u: start)
-    return system.simplified_step_forced(x, u, force)
+        start = fitted(x, u)
+
+        def force(_x, _u):
+            return start
+
+    if extra is None:
+        return system.simplified_step_forced(x, u, force)
+    return system.simplified_step_forced(x, u, lambda xi, ui: force(xi, ui) + extra(xi, ui))
 
 
 @dataclass(frozen=True)
@@ -129,34 +134,64 @@ class _ForcedStep:
         return corrected_step(self.system, weights, x, u, self.held)
 
 
-class CorrectedSystem:
-    """``system`` with its simplified model replaced by ``f_W``.
+class CorrectedSystem(ComposedSystem):
+    """``system`` with its simplified model ``f`` wrapped as ``f_W``.
 
-    Every other attribute is the system's own, so the CMA-ES search and the
-    propagation use it as they use the system
+    The task and the real system are ``system``'s own, so the CMA-ES search and
+    the propagation use it as they use the system
     (:mod:`simpilco.learners.initial_policy`, :mod:`simpilco.engine.residual`).
     Its :attr:`simplified_step` carries ``W`` as traced data, so the programs
     compiled for one fit serve the next (every ``residual`` iteration refits).
+
+    Attributes:
+        base: the system corrected.
+        weights: ``(p, F)`` ``W`` of the module docstring.
+        held: the force of ``(x_t, u_t)`` held over the period instead of acting
+            along it.
     """
 
-    def __init__(self, system, weights, held: bool = False):
-        self._system = system
+    def __init__(self, system: LearningSystem, weights, held: bool = False):
+        self.base = system
         self.weights = jnp.asarray(weights, dtype=float)
         self.held = held
+        self.task, self.real = system.task, system.real
+        self.model = _CorrectedModel(_ForcedStep(system, held), self.weights)
 
-    def __getattr__(self, name):
-        if name == "_system":  # not set yet (a copy being built): no recursion
-            raise AttributeError(name)
-        return getattr(self._system, name)
+    @property
+    def name(self) -> str:
+        """The corrected system's name."""
+        return self.base.name
+
+    @property
+    def config(self):
+        """The corrected system's configuration."""
+        return self.base.config
+
+    @property
+    def model_error(self) -> tuple[tuple[str, float], ...]:
+        """The corrected system's known model error."""
+        return self.base.model_error
 
     @property
     def simplified_step(self) -> jax.tree_util.Partial:
         """``f_W(x, u)``: the simplified step with the fitted force (a pytree, ``W`` its leaf)."""
-        return jax.tree_util.Partial(_ForcedStep(self._system, self.held), self.weights)
+        return jax.tree_util.Partial(self.model.forced, self.weights)
 
-    def simplified_trajectory(self, x0: jax.Array, controls: jax.Array) -> jax.Array:
-        """States (H+1, D) of ``f_W`` from ``x0`` under ``controls`` (H, F)."""
-        return open_loop_trajectory(self.simplified_step, x0, controls)
+
+@dataclass(frozen=True)
+class _CorrectedModel:
+    """``f_W`` as a :class:`~simpilco.systems.SimplifiedModel`."""
+
+    forced: _ForcedStep
+    weights: jax.Array
+
+    def step(self, x, u):
+        return self.forced(self.weights, x, u)
+
+    def step_forced(self, x, u, force):
+        """``f_W`` with a further ``force`` where the control acts."""
+        system, held = self.forced.system, self.forced.held
+        return corrected_step(system, self.weights, x, u, held, extra=force)
 
 
 def fit_correction(

@@ -35,12 +35,12 @@ from simpilco.learners.policy_search import default_policy_iterations
 from simpilco.learners.progress import Reporter
 from simpilco.learners.strategies import FirstPolicy, Learner, strategy
 from simpilco.runs import RolloutRecord, RunDirectory
-from simpilco.systems import System
+from simpilco.systems import LearningSystem
 
 __all__ = ["LearningResult", "resolve_defaults", "run_centres", "run_learning", "summarise"]
 
 
-def resolve_defaults(config: LearnerConfig, system: System) -> LearnerConfig:
+def resolve_defaults(config: LearnerConfig, system: LearningSystem) -> LearnerConfig:
     """``config`` with the 0-means-default fields (``n_centres``,
     ``policy_iterations``) replaced by the values they stand for, so that a
     run directory records what ran even if the defaults change later."""
@@ -51,7 +51,7 @@ def resolve_defaults(config: LearnerConfig, system: System) -> LearnerConfig:
     )
 
 
-def run_centres(run: RunDirectory, system: System) -> int:
+def run_centres(run: RunDirectory, system: LearningSystem) -> int:
     """RBF centres of a run's policy: its configuration's; for a run made
     before they were written down (``n_centres = 0``), those of the policies
     it saved; else the current default."""
@@ -306,7 +306,7 @@ class _Loop:
 
 
 def summarise(
-    config: LearnerConfig, system: System, metrics: list[dict], n_initial: int
+    config: LearnerConfig, system: LearningSystem, metrics: list[dict], n_initial: int
 ) -> dict[str, Any]:
     """``summary.json``: the run's outcome and where its time went (``n_initial``
     rollouts precede the first learning iteration)."""
@@ -338,7 +338,7 @@ def summarise(
 
 
 def run_learning(
-    run: RunDirectory, system: System, reporter: Reporter, should_stop=None
+    run: RunDirectory, system: LearningSystem, reporter: Reporter, should_stop=None
 ) -> LearningResult:
     """Run (or continue) the learning loop of ``run``.
 
