@@ -1,11 +1,11 @@
 """Shared pytest configuration.
 
-Importing :mod:`simpilco` here switches JAX to float64 before any test
-module touches jax, whatever the collection order.
+Importing :mod:`simpilco.engine` here switches JAX to float64 before any
+test module touches jax, whatever the collection order.
 
 The tests run with JAX's persistent compilation cache off
 (``SIMPILCO_JAX_CACHE=off``, inherited by the worker processes they start),
-and each module's compiled programs are freed when it ends. In session 6 the
+and each module's compiled programs are freed when it ends. On 2026-12-13 the
 cold-cache suite crashed inside XLA at the same test three times (abort in
 the cache's read, abort in its write, then a segmentation fault in the
 compiler with the cache off); with both measures it passed (408 tests). The
@@ -18,7 +18,7 @@ import os
 import jax
 import pytest
 
-import simpilco  # noqa: F401
+import simpilco.engine  # noqa: F401
 
 
 @pytest.fixture(autouse=True, scope="session")
@@ -38,8 +38,8 @@ def _fresh_jax_caches():
 
     The whole suite runs in one process; with every program kept the XLA
     compiler crashed (segmentation fault, abort) late in the suite. Then the
-    residual learner still compiled anew for each fitted force; since
-    session 7 the force is traced data, but the measure stays.
+    residual learner still compiled anew for each fitted force; since commit
+    815e3b3 (2026-12-13) the force is traced data, but the measure stays.
     """
     yield
     jax.clear_caches()

@@ -54,7 +54,7 @@ def test_the_band_as_a_fitted_force_is_the_real_system(k):
     """``d_W = -k x_c`` acting along the integration is the band itself: the
     corrected step is the real system's noise-free step (same RK4 sub-steps), and
     over 40 steps the cart's oscillation keeps its size. Held over each period
-    instead, the same force pumps the oscillation up (the model before session 7)."""
+    instead, the same force pumps the oscillation up (the model of version 0.1.0's first runs)."""
     system = get_system("cartpole-band/k50", k=k)
     W = np.zeros((7, 1))
     W[CART_POSITION, 0] = -k
