@@ -24,7 +24,7 @@ from simpilco.engine import (
     posterior,
     predict,
 )
-from simpilco.engine.gp import training_objective
+from simpilco.engine.gp_training import training_objective
 
 _gp_moments = jax.jit(gp_moments)
 

@@ -25,19 +25,9 @@ Public API:
 
 from simpilco.engine.cost import SaturatingCost, cost, expected_cost, expected_cost_augmented
 from simpilco.engine.gaussian import Gaussian, MomentMatch
-from simpilco.engine.gp import (
-    GPData,
-    GPFit,
-    GPHyperparameters,
-    GPPosterior,
-    fit_gp,
-    log_marginal_likelihood,
-    make_data,
-    noise_variance,
-    optimise_hyperparameters,
-    posterior,
-    predict,
-)
+from simpilco.engine.gp import GPFit, fit_gp, posterior, predict
+from simpilco.engine.gp_training import log_marginal_likelihood, optimise_hyperparameters
+from simpilco.engine.kernel import GPData, GPHyperparameters, GPPosterior, make_data, noise_variance
 from simpilco.engine.moment_matching import gp_mean_moments, gp_moments
 from simpilco.engine.policies import (
     LinearParams,

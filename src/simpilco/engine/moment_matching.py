@@ -25,7 +25,7 @@ and ``z_{ij} = \\Lambda_a^{-1}\\nu_i + \\Lambda_b^{-1}\\nu_j``:
 variance ``alpha_a^2 - tr((K_a + sigma_a^2 I)^{-1} Q)``. Both are
 ``sum_ij W_ij Q_ij`` with the pair weights
 ``W = beta_a beta_b^T - [a = b] (K_a + sigma_a^2 I)^{-1}`` precomputed in
-:class:`~simpilco.engine.gp.GPPosterior`, so each pair costs one fused pass
+:class:`~simpilco.engine.kernel.GPPosterior`, so each pair costs one fused pass
 of ``n^2`` exponentials. The exponent is expanded as
 ``log k_a(i) + log k_b(j) + a_i^T M a_i + b_j^T M b_j + 2 a_i^T M b_j``
 with ``M = R^{-1} S / 2``, ``a_i = Lambda_a^{-1} nu_i``, ``b_j =
@@ -40,7 +40,7 @@ import jax
 import jax.numpy as jnp
 
 from simpilco.engine.gaussian import MomentMatch, symmetrise
-from simpilco.engine.gp import GPPosterior, output_pairs
+from simpilco.engine.kernel import GPPosterior, output_pairs
 
 __all__ = ["gp_moments", "gp_mean_moments"]
 
@@ -125,7 +125,7 @@ def gp_moments(post: GPPosterior, mean: jnp.ndarray, cov: jnp.ndarray) -> Moment
     observation noise.
 
     Args:
-        post: fitted :class:`~simpilco.engine.gp.GPPosterior` with ``E`` outputs on ``D`` inputs.
+        post: fitted :class:`~simpilco.engine.kernel.GPPosterior`, ``E`` outputs on ``D`` inputs.
         mean: ``(D,)`` input mean.
         cov: ``(D, D)`` input covariance.
 

@@ -53,7 +53,7 @@ import jax.numpy as jnp
 
 from simpilco.engine.cost import SaturatingCost, expected_cost
 from simpilco.engine.gaussian import Gaussian, MomentMatch, symmetrise
-from simpilco.engine.gp import GPPosterior
+from simpilco.engine.kernel import GPPosterior
 from simpilco.engine.moment_matching import gp_moments
 from simpilco.engine.trig import feature_moments, features
 

@@ -114,7 +114,7 @@ import jax.numpy as jnp
 
 from simpilco.engine.cost import SaturatingCost
 from simpilco.engine.gaussian import Gaussian, symmetrise
-from simpilco.engine.gp import GPPosterior
+from simpilco.engine.kernel import GPPosterior
 from simpilco.engine.propagation import (
     Prediction,
     gp_at_features,

@@ -16,7 +16,7 @@ the posterior at a test point is
 This has the form of the exact posterior (:mod:`simpilco.engine.gp`) with
 the inducing inputs as training inputs, ``beta`` as above and
 ``K_mm^{-1} - Q^{-1}`` in place of ``(K + sigma^2 I)^{-1}``. A
-:class:`~simpilco.engine.gp.GPPosterior` built from them is used by the
+:class:`~simpilco.engine.kernel.GPPosterior` built from them is used by the
 moment matching unchanged (PILCO's ``gp1.m`` does the same), at a cost
 of ``M^2`` instead of ``n^2`` per output pair and step.
 
@@ -49,13 +49,13 @@ import jax.numpy as jnp
 import numpy as np
 import scipy.optimize
 
-from simpilco.engine.gp import (
+from simpilco.engine.gp import posterior_from_weights
+from simpilco.engine.kernel import (
     GPData,
     GPHyperparameters,
     GPPosterior,
     kernel_matrix,
     noise_variance,
-    posterior_from_weights,
 )
 
 __all__ = [
@@ -130,7 +130,7 @@ def fitc_negative_log_likelihood(
 
 @jax.jit
 def fitc_posterior(data: GPData, hyper: GPHyperparameters, inducing: jnp.ndarray) -> GPPosterior:
-    """The FITC posterior as a :class:`~simpilco.engine.gp.GPPosterior` on ``inducing``."""
+    """The FITC posterior as a :class:`~simpilco.engine.kernel.GPPosterior` on ``inducing``."""
     M = inducing.shape[0]
     eye = jnp.eye(M)
 
