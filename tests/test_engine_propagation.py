@@ -4,7 +4,6 @@ plain PILCO (zero reference) and the difference method (nonzero reference)."""
 
 from __future__ import annotations
 
-from functools import partial
 from typing import NamedTuple
 
 import jax
@@ -16,18 +15,18 @@ from gradient_check import assert_matches_central_differences
 import simpilco  # noqa: F401  (float64)
 from simpilco.engine import (
     Gaussian,
+    GPDynamics,
     GPHyperparameters,
     LinearPolicy,
+    PolicyEvaluation,
     RBFPolicy,
     Reference,
     SaturatingCost,
     dynamics_features,
-    expected_return,
-    expected_return_and_grad,
+    evaluate_policy,
     make_data,
     posterior,
     predict,
-    predict_trajectory,
     zero_reference,
 )
 from simpilco.engine.policies import LinearParams, RBFParams
@@ -128,6 +127,23 @@ def _reference(problem: Problem, kind: str, horizon: int) -> Reference:
     return nonzero_reference(problem, horizon)
 
 
+def evaluate(
+    p: Problem,
+    ref: Reference,
+    params=None,
+    *,
+    gp=None,
+    init: Gaussian | None = None,
+    reference_inputs: bool = False,
+    gradient: bool = True,
+) -> PolicyEvaluation:
+    """:func:`evaluate_policy` of ``p``'s policy on its GP (or ``gp``) in the frame of ``ref``."""
+    model = GPDynamics(p.gp if gp is None else gp, ref, p.angles, reference_inputs)
+    params = p.params if params is None else params
+    init = p.init if init is None else init
+    return evaluate_policy(p.policy, params, model, p.cost, init, gradient=gradient)
+
+
 # ----------------------------------------------------------------------------- gradients
 
 GRAD_HORIZON = 10
@@ -152,16 +168,14 @@ def test_gradient_matches_central_differences(system, policy_kind, reference):
     """
     p = make_problem(system, policy_kind)
     ref = _reference(p, reference, GRAD_HORIZON)
-    args = (p.gp, p.cost, p.init, ref)
-    value_and_grad = partial(expected_return_and_grad, p.policy, angles=p.angles)
-    J, grad = value_and_grad(p.params, *args)
-    if policy_kind == "linear":  # (compiling expected_return for every case costs ~10 s each)
-        J_plain = expected_return(p.policy, p.params, *args, angles=p.angles)
+    J, grad, _ = evaluate(p, ref)
+    if policy_kind == "linear":  # (compiling without the gradient for every case costs ~10 s each)
+        J_plain = evaluate(p, ref, gradient=False).J
         np.testing.assert_allclose(float(J), float(J_plain), rtol=1e-12)
     assert 0.0 < float(J) < GRAD_HORIZON
 
     assert_matches_central_differences(
-        lambda params: value_and_grad(params, *args)[0],
+        lambda params: evaluate(p, ref, params).J,
         p.params,
         grad,
         n_checks=10,
@@ -181,7 +195,7 @@ def test_covariances_symmetric_psd_over_long_horizon(system, reference):
     H = 100
     p = make_problem(system)
     ref = _reference(p, reference, H)
-    pred = predict_trajectory(p.policy, p.params, p.gp, p.cost, p.init, ref, angles=p.angles)
+    pred = evaluate(p, ref, gradient=False).prediction
     covs = np.asarray(pred.covs)
     assert covs.shape == (H + 1, p.D, p.D)
     assert np.all(np.isfinite(covs)) and np.all(np.isfinite(np.asarray(pred.means)))
@@ -210,7 +224,7 @@ def _one_step_errors(p: Problem, ref: Reference, spread: float, eps: np.ndarray)
     """
     cov0 = spread**2 * np.eye(p.D)
     init = Gaussian(p.init.mean, jnp.asarray(cov0))
-    pred = predict_trajectory(p.policy, p.params, p.gp, p.cost, init, ref, angles=p.angles)
+    pred = evaluate(p, ref, init=init, gradient=False).prediction
     s0 = np.asarray(p.init.mean) + spread * eps
     x0 = s0 + np.asarray(ref.states[0])
     u = np.asarray(_vmapped_policy(p.policy)(p.params, jnp.asarray(x0)))
@@ -322,9 +336,8 @@ def test_reference_inputs_the_gp_ignores_change_nothing():
     p = make_problem("cartpole")
     ref = nonzero_reference(p, GRAD_HORIZON)
     seeing, plain = _gp_seeing_reference(p, ref_lengthscale=1e6)
-    args = (p.cost, p.init, ref)
-    J_seeing = expected_return(p.policy, p.params, seeing, *args, p.angles, True)
-    J_plain = expected_return(p.policy, p.params, plain, *args, p.angles, False)
+    J_seeing = evaluate(p, ref, gp=seeing, reference_inputs=True, gradient=False).J
+    J_plain = evaluate(p, ref, gp=plain, gradient=False).J
     np.testing.assert_allclose(float(J_seeing), float(J_plain), rtol=1e-9)
 
 
@@ -339,9 +352,9 @@ def test_reference_inputs_one_step_close_to_monte_carlo():
     errors = []
     for spread in (0.2, 0.05):
         init = Gaussian(p.init.mean, jnp.asarray(spread**2 * np.eye(p.D)))
-        pred = predict_trajectory(
-            p.policy, p.params, seeing, p.cost, init, ref, p.angles, reference_inputs=True
-        )
+        pred = evaluate(
+            p, ref, gp=seeing, init=init, reference_inputs=True, gradient=False
+        ).prediction
         s0 = np.asarray(p.init.mean) + spread * eps
         u = np.asarray(_vmapped_policy(p.policy)(p.params, jnp.asarray(s0 + ref.states[0])))
         ref_rows = np.broadcast_to(np.asarray(ref.states[0]), s0.shape)
@@ -371,11 +384,11 @@ def test_reference_inputs_gradient_matches_central_differences():
     p = make_problem("cartpole")
     ref = nonzero_reference(p, GRAD_HORIZON)
     seeing, _ = _gp_seeing_reference(p, ref_lengthscale=None)
-    args = (seeing, p.cost, p.init, ref)
-    value_and_grad = partial(
-        expected_return_and_grad, p.policy, angles=p.angles, reference_inputs=True
-    )
-    _, grad = value_and_grad(p.params, *args)
+
+    def evaluated(params):
+        return evaluate(p, ref, params, gp=seeing, reference_inputs=True)
+
+    grad = evaluated(p.params).grad
     assert_matches_central_differences(
-        lambda params: value_and_grad(params, *args)[0], p.params, grad, n_checks=10, seed=21
+        lambda params: evaluated(params).J, p.params, grad, n_checks=10, seed=21
     )

@@ -10,8 +10,6 @@ The Monte Carlo statistics and their standard errors (SE) are those of
 
 from __future__ import annotations
 
-from functools import partial
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -32,17 +30,14 @@ import simpilco  # noqa: F401  (float64)
 from simpilco.engine import (
     Gaussian,
     GPHyperparameters,
+    PolicyEvaluation,
+    ResidualDynamics,
     dynamics_features,
+    evaluate_policy,
     make_data,
     posterior,
 )
-from simpilco.engine.residual import (
-    METHODS,
-    expected_return_residual,
-    expected_return_residual_and_grad,
-    predict_trajectory_residual,
-    residual_moments,
-)
+from simpilco.engine.residual import METHODS, residual_moments
 
 DT = 0.1
 
@@ -83,6 +78,13 @@ def random_gp(seed: int = 0):
 Z_MEAN = np.array([1.0, 2.5, 0.5])
 Z_SHAPE = np.array([[1.0, 0.3, 0.2], [0.3, 1.0, 0.1], [0.2, 0.1, 1.0]])
 """``S_z = eps^2 Z_SHAPE``: correlated, unit-scale."""
+
+
+def evaluate(p, model: ResidualDynamics, params=None, init=None, gradient=True) -> PolicyEvaluation:
+    """:func:`evaluate_policy` of the problem ``p``'s policy on ``model``."""
+    params = p.params if params is None else params
+    init = p.init if init is None else init
+    return evaluate_policy(p.policy, params, model, p.cost, init, gradient=gradient)
 
 
 def _step_truth(step, gp, z):
@@ -267,9 +269,8 @@ def test_step_with_policy_and_angles_close_to_monte_carlo():
     errors = []
     for spread in (0.2, 0.05):
         init = Gaussian(p.init.mean, jnp.asarray(spread**2 * np.eye(p.D)))
-        pred = predict_trajectory_residual(
-            p.policy, p.params, p.gp, p.cost, init, pendulum_step, 1, p.angles
-        )
+        model = ResidualDynamics(pendulum_step, p.gp, 1, p.angles)
+        pred = evaluate(p, model, init=init, gradient=False).prediction
         x0 = np.asarray(p.init.mean) + spread * eps
         u = np.asarray(act(p.params, jnp.asarray(x0)))
         g_mean, g_var = predict_chunked(p.gp, np.asarray(dynamics_features(x0, u, p.angles)))
@@ -306,9 +307,7 @@ def test_zero_gp_reduces_to_linearised_simplified_model(gp_kind):
     p = make_problem("pendulum", "linear")
     gp = _tiny_gp(4) if gp_kind == "tiny" else None  # features (dphi, u, sin phi, cos phi)
     H = 6
-    pred = predict_trajectory_residual(
-        p.policy, p.params, gp, p.cost, p.init, pendulum_step, H, p.angles
-    )
+    pred = evaluate(p, ResidualDynamics(pendulum_step, gp, H, p.angles), gradient=False).prediction
     mean, cov = np.asarray(p.init.mean), np.asarray(p.init.cov)
     f = jax.jit(lambda z: pendulum_step(z[:2], z[2:]))
     jac = jax.jit(jax.jacfwd(lambda z: pendulum_step(z[:2], z[2:])))
@@ -338,16 +337,15 @@ def test_gradient_matches_central_differences(method, policy_kind):
     tolerance as in ``tests/test_engine_propagation.py`` (relative 1e-5).
     (Each compilation of the gradient costs ~10 s, hence two cases.)"""
     p = make_problem("pendulum", policy_kind)
-    args = (p.gp, p.cost, p.init, pendulum_step, GRAD_HORIZON, p.angles, method)
-    value_and_grad = partial(expected_return_residual_and_grad, p.policy)
-    J, grad = value_and_grad(p.params, *args)
+    model = ResidualDynamics(pendulum_step, p.gp, GRAD_HORIZON, p.angles, method)
+    J, grad, _ = evaluate(p, model)
     if policy_kind == "linear":
-        J_plain = expected_return_residual(p.policy, p.params, *args)
+        J_plain = evaluate(p, model, gradient=False).J
         np.testing.assert_allclose(float(J), float(J_plain), rtol=1e-12)
     assert 0.0 < float(J) < GRAD_HORIZON
 
     assert_matches_central_differences(
-        lambda params: value_and_grad(params, *args)[0],
+        lambda params: evaluate(p, model, params).J,
         p.params,
         grad,
         n_checks=8,
@@ -370,9 +368,7 @@ def test_partial_model_is_traced_one_program_serves_every_value():
         return pendulum_step(x, gain * u)
 
     def predicted(model):
-        return predict_trajectory_residual(
-            p.policy, p.params, None, p.cost, p.init, model, 4, p.angles
-        )
+        return evaluate(p, ResidualDynamics(model, None, 4, p.angles), gradient=False).prediction
 
     first = predicted(jax.tree_util.Partial(scaled_pendulum, jnp.array(1.0)))
     traced = len(traces)

@@ -5,8 +5,14 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from simpilco.engine import Gaussian, RBFPolicy, SaturatingCost
-from simpilco.engine.residual import expected_return_residual, simplified_model
+from simpilco.engine import (
+    Gaussian,
+    RBFPolicy,
+    ResidualDynamics,
+    SaturatingCost,
+    evaluate_policy,
+    simplified_model,
+)
 from simpilco.learners.initial_policy import (
     anchored_cma,
     plain_cma,
@@ -91,16 +97,11 @@ def test_refinement_lowers_the_propagated_cost_and_keeps_its_reference():
     _, unravel = jax.flatten_util.ravel_pytree(start)
     params = unravel(jnp.asarray(refined.policy.theta))
     init = Gaussian(jnp.asarray(system.init_mean), jnp.asarray(system.init_cov))
-    J = expected_return_residual(
-        policy,
-        params,
-        None,
-        SaturatingCost.from_spec(system.cost),
-        init,
-        system.simplified_step,
-        system.horizon,
-        tuple(system.angle_indices),
+    model = ResidualDynamics(
+        system.simplified_step, None, system.horizon, tuple(system.angle_indices)
     )
+    sat = SaturatingCost.from_spec(system.cost)
+    J = evaluate_policy(policy, params, model, sat, init, gradient=False).J
     np.testing.assert_allclose(float(J), refined.J_after, rtol=1e-10)
     states, controls = simplified_rollout(system, policy, params, jnp.asarray(system.init_mean))
     np.testing.assert_allclose(refined.policy.states, np.asarray(states), rtol=1e-12)
@@ -147,10 +148,8 @@ def test_continuation_stages_never_raise_their_own_propagated_cost():
     def propagated(flat, scale):
         init = Gaussian(jnp.asarray(system.init_mean), scale * jnp.asarray(system.init_cov))
         params = unravel(jnp.asarray(flat))
-        step, horizon = system.simplified_step, system.horizon
-        return float(
-            expected_return_residual(policy, params, None, sat, init, step, horizon, angles)
-        )
+        model = ResidualDynamics(system.simplified_step, None, system.horizon, angles)
+        return float(evaluate_policy(policy, params, model, sat, init, gradient=False).J)
 
     previous = theta
     for stage, scale in zip(stages, scales, strict=True):

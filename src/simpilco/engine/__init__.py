@@ -14,16 +14,20 @@ Public API:
 * Moment matching at a Gaussian input: :func:`gp_moments` (mean,
   covariance, input-output coefficient), :func:`augment_angles`,
   :func:`squash_moments`, the ``moments`` method of the policies.
-* Policies: :class:`RBFPolicy`, :class:`LinearPolicy`.
+* Policies: :class:`RBFPolicy`, :class:`LinearPolicy` (the :class:`Policy` interface).
 * Cost: :class:`SaturatingCost`, :func:`expected_cost`.
-* Propagation: :func:`predict_trajectory`, :func:`expected_return`,
-  :func:`expected_return_and_grad`, :class:`Reference`.
-* Residual model (simplified model plus GP): :func:`residual_moments`,
-  :func:`predict_trajectory_residual`, :func:`expected_return_residual`,
-  :func:`expected_return_residual_and_grad`, :func:`simplified_model`.
+* Dynamics models (pytrees): :class:`GPDynamics` (PILCO with a zero
+  :class:`Reference`, the thesis' difference model with a nonzero one) and
+  :class:`ResidualDynamics` (a simplified model plus a GP on its
+  residuals, or the simplified model alone); one step of the latter:
+  :func:`residual_moments`, :func:`simplified_model`.
+* Evaluation: :func:`evaluate_policy` gives a :class:`PolicyEvaluation`
+  ``(J, grad, prediction)``: the expected long-term cost, its gradient
+  and the :class:`Prediction` of the policy on any of those models.
 """
 
 from simpilco.engine.cost import SaturatingCost, cost, expected_cost, expected_cost_augmented
+from simpilco.engine.evaluation import DynamicsModel, PolicyEvaluation, evaluate_policy
 from simpilco.engine.gaussian import Gaussian, MomentMatch
 from simpilco.engine.gp import GPFit, fit_gp, posterior, predict
 from simpilco.engine.gp_training import log_marginal_likelihood, optimise_hyperparameters
@@ -32,27 +36,22 @@ from simpilco.engine.moment_matching import gp_mean_moments, gp_moments
 from simpilco.engine.policies import (
     LinearParams,
     LinearPolicy,
+    Policy,
     RBFParams,
     RBFPolicy,
     squash,
     squash_moments,
 )
 from simpilco.engine.propagation import (
+    GPDynamics,
     Prediction,
     Reference,
     dynamics_features,
-    expected_return,
-    expected_return_and_grad,
-    expected_return_grad_and_prediction,
-    predict_trajectory,
     zero_reference,
 )
 from simpilco.engine.residual import (
+    ResidualDynamics,
     StepMoments,
-    expected_return_residual,
-    expected_return_residual_and_grad,
-    expected_return_residual_grad_and_prediction,
-    predict_trajectory_residual,
     residual_moments,
     simplified_model,
 )
@@ -92,6 +91,7 @@ __all__ = [
     "feature_moments",
     "features",
     "sin_moments",
+    "Policy",
     "RBFPolicy",
     "RBFParams",
     "LinearPolicy",
@@ -105,16 +105,13 @@ __all__ = [
     "Prediction",
     "Reference",
     "dynamics_features",
-    "expected_return",
-    "expected_return_and_grad",
-    "expected_return_grad_and_prediction",
-    "predict_trajectory",
     "zero_reference",
+    "GPDynamics",
+    "ResidualDynamics",
     "StepMoments",
     "residual_moments",
-    "predict_trajectory_residual",
     "simplified_model",
-    "expected_return_residual",
-    "expected_return_residual_and_grad",
-    "expected_return_residual_grad_and_prediction",
+    "DynamicsModel",
+    "PolicyEvaluation",
+    "evaluate_policy",
 ]

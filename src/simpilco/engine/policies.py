@@ -21,7 +21,7 @@ is with respect to the raw state, so ``Cov[x, u] = S V``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Any, NamedTuple, Protocol
 
 import jax
 import jax.numpy as jnp
@@ -32,6 +32,7 @@ from simpilco.engine.moment_matching import gp_mean_moments
 from simpilco.engine.trig import feature_indices, feature_moments, features, sin_moments
 
 __all__ = [
+    "Policy",
     "RBFParams",
     "LinearParams",
     "RBFPolicy",
@@ -44,6 +45,27 @@ RBF_SIGNAL_STD = 1.0
 """Fixed signal standard deviation of the RBF policy's GP (PILCO default)."""
 RBF_NOISE_STD = 0.01
 """Fixed noise standard deviation of the RBF policy's GP (PILCO default)."""
+
+
+class Policy(Protocol):
+    """What propagation asks of a policy: a static (hashable) description whose
+    parameters ``theta`` are a pytree, and the moments of its control
+    ``u = pi_theta(x)`` for a Gaussian state ``x ~ N(m, S)``: mean, covariance
+    and the coefficient ``V`` with ``Cov[x, u] = S V``."""
+
+    @property
+    def control_dim(self) -> int:
+        """Number of controls ``F``."""
+        ...
+
+    def prepare(self, params: Any) -> Any:
+        """The parameters with whatever does not depend on the state precomputed."""
+        ...
+
+    def moments_prepared(self, prepared: Any, mean: jnp.ndarray, cov: jnp.ndarray) -> MomentMatch:
+        """:class:`MomentMatch` of the control at ``N(mean, cov)`` for :meth:`prepare`-d
+        parameters."""
+        ...
 
 
 def squash(z: jnp.ndarray, u_max: float) -> jnp.ndarray:

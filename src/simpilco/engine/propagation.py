@@ -34,9 +34,11 @@ covariance that is zero in some coordinates (``B`` and ``R`` stay
 positive definite), and ``Cov[q, Delta]`` only involves the first block. Steps 1-2
 (:func:`state_control_moments`), step 3 (:func:`gp_at_features`) and the
 scan over the horizon (:func:`scan_prediction`) are shared with the
-residual model of :mod:`simpilco.engine.residual`. The expected return
-is ``J = sum_{t=1}^{H} E[c(x^R_t)]`` (eq. 3.1/3.7, the constant ``t = 0``
-term dropped) and ``dJ/dtheta`` comes from reverse-mode autodiff through
+residual model of :mod:`simpilco.engine.residual`. :class:`GPDynamics`
+holds the GP, the reference and the static choices;
+:func:`~simpilco.engine.evaluation.evaluate_policy` gives the expected
+return ``J = sum_{t=1}^{H} E[c(x^R_t)]`` (eq. 3.1/3.7, the constant
+``t = 0`` term dropped) and ``dJ/dtheta`` by reverse-mode autodiff through
 the whole ``lax.scan`` (eq. 3.15-3.20). When the ``n x n`` kernel products
 of every step would not fit in 256 MiB, each step is checkpointed: they
 are recomputed, not stored, in the backward pass.
@@ -45,6 +47,7 @@ are recomputed, not stored, in the backward pass.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from functools import partial
 from typing import Any, NamedTuple
 
@@ -55,17 +58,15 @@ from simpilco.engine.cost import SaturatingCost, expected_cost
 from simpilco.engine.gaussian import Gaussian, MomentMatch, symmetrise
 from simpilco.engine.kernel import GPPosterior
 from simpilco.engine.moment_matching import gp_moments
+from simpilco.engine.policies import Policy
 from simpilco.engine.trig import feature_moments, features
 
 __all__ = [
+    "GPDynamics",
     "Reference",
     "Prediction",
     "zero_reference",
     "dynamics_features",
-    "predict_trajectory",
-    "expected_return",
-    "expected_return_and_grad",
-    "expected_return_grad_and_prediction",
 ]
 
 
@@ -110,7 +111,7 @@ def dynamics_features(
     """GP inputs for deterministic ``(states (N, D), controls (N, F))``.
 
     The order ``[s without angles, u, sin(angles), cos(angles)]`` is the
-    one :func:`predict_trajectory` feeds the GP; with ``reference_states``
+    one :class:`GPDynamics` feeds the GP; with ``reference_states``
     ``(N, D)`` their features follow (the ``reference_inputs`` model).
     """
     q = jnp.concatenate([jnp.asarray(states), jnp.asarray(controls)], axis=-1)
@@ -229,82 +230,48 @@ def scan_prediction(
     )
 
 
-_STATIC = ("policy", "angles", "reference_inputs")
+@jax.tree_util.register_pytree_node_class
+@dataclass(frozen=True)
+class GPDynamics:
+    """The GP dynamics of PILCO and of the thesis' difference model, as a pytree.
 
+    The GP models ``s_t = x^R_t - x^A_t``, the real state's offset from the
+    deterministic ``reference`` (module docstring); a zero reference
+    (:func:`zero_reference`) is PILCO, where ``s_t`` is the real state.
+    ``gp`` and ``reference`` are traced, ``angles`` and
+    ``reference_inputs`` static (a new value compiles a new program).
 
-def _scan(policy, angles, params, gp, cost, init, reference, reference_inputs):
-    step = _step_seeing_reference if reference_inputs else _step
-    return scan_prediction(policy, angles, params, gp, cost, init, reference, step)
-
-
-@partial(jax.jit, static_argnames=_STATIC)
-def predict_trajectory(
-    policy: Any,
-    params: Any,
-    gp: GPPosterior,
-    cost: SaturatingCost,
-    init: Gaussian,
-    reference: Reference,
-    angles: tuple[int, ...] = (),
-    reference_inputs: bool = False,
-) -> Prediction:
-    """Propagate ``init`` (the distribution of ``s_0``) over the reference's horizon.
-
-    Args:
-        policy: a static policy description (:class:`~simpilco.engine.policies.RBFPolicy`
-            or :class:`~simpilco.engine.policies.LinearPolicy`).
-        params: its parameters ``theta``.
-        gp: dynamics GP on ``dynamics_features`` inputs, ``D`` outputs (``Delta s``).
-        cost: the saturating cost of the real state.
-        init: Gaussian over ``s_0`` (for PILCO the initial state distribution;
-            for the difference method ``x^R_0 - x^A_0``).
+    Attributes:
+        gp: dynamics GP on :func:`dynamics_features` inputs, ``D`` outputs
+            (``Delta s = s_{t+1} - s_t``).
         reference: ``(x^A, u^A)``; its length sets the horizon ``H``.
-        angles: indices of angle coordinates of the state (static).
+        angles: indices of the state's angle coordinates.
         reference_inputs: the GP's inputs end with the reference state's
-            features (static; see the module docstring).
-
-    Returns:
-        :class:`Prediction` of the real state.
-    """
-    return _scan(policy, angles, params, gp, cost, init, reference, reference_inputs)
-
-
-def _return(policy, angles, params, gp, cost, init, reference, reference_inputs):
-    prediction = _scan(policy, angles, params, gp, cost, init, reference, reference_inputs)
-    return prediction.costs[1:].sum()
-
-
-@partial(jax.jit, static_argnames=_STATIC)
-def expected_return(
-    policy, params, gp, cost, init, reference, angles=(), reference_inputs=False
-) -> jnp.ndarray:
-    """``J(theta) = sum_{t=1}^H E[c(x^R_t)]``; arguments as :func:`predict_trajectory`."""
-    return _return(policy, angles, params, gp, cost, init, reference, reference_inputs)
-
-
-@partial(jax.jit, static_argnames=_STATIC)
-def expected_return_and_grad(
-    policy, params, gp, cost, init, reference, angles=(), reference_inputs=False
-):
-    """``(J, dJ/dtheta)`` with the gradient a pytree like ``params``."""
-    return jax.value_and_grad(_return, argnums=2)(
-        policy, angles, params, gp, cost, init, reference, reference_inputs
-    )
-
-
-@partial(jax.jit, static_argnames=_STATIC)
-def expected_return_grad_and_prediction(
-    policy, params, gp, cost, init, reference, angles=(), reference_inputs=False
-):
-    """``((J, prediction), dJ/dtheta)`` from one compiled function.
-
-    The learners call this in their L-BFGS loop: the prediction that
-    comes with the optimum costs nothing extra and needs no second
-    compilation.
+            features (module docstring).
     """
 
-    def value(p):
-        prediction = _scan(policy, angles, p, gp, cost, init, reference, reference_inputs)
-        return prediction.costs[1:].sum(), prediction
+    gp: GPPosterior
+    reference: Reference
+    angles: tuple[int, ...]
+    reference_inputs: bool = False
 
-    return jax.value_and_grad(value, has_aux=True)(params)
+    def __post_init__(self):
+        object.__setattr__(self, "angles", tuple(self.angles))
+
+    def propagate(
+        self, policy: Policy, params: Any, cost: SaturatingCost, init: Gaussian
+    ) -> Prediction:
+        """Steps 1-5 from ``init``, the distribution of ``s_0`` (PILCO: of ``x_0``;
+        the difference model: of ``x^R_0 - x^A_0``); the :class:`Prediction` is of
+        the real state ``x^R_t = x^A_t + s_t``."""
+        step = _step_seeing_reference if self.reference_inputs else _step
+        return scan_prediction(
+            policy, self.angles, params, self.gp, cost, init, self.reference, step
+        )
+
+    def tree_flatten(self):
+        return (self.gp, self.reference), (self.angles, self.reference_inputs)
+
+    @classmethod
+    def tree_unflatten(cls, static, traced) -> GPDynamics:
+        return cls(*traced, *static)

@@ -95,17 +95,19 @@ force, refitted every iteration). Pass it as a
 arrays are traced, so one compiled program serves every value of them
 (:func:`simplified_model`). A plain function is static as a whole.
 
-**Over the horizon** the step replaces the GP step of
-:func:`~simpilco.engine.propagation.scan_prediction` (the real state is
-modelled directly: the zero reference); the expected return and its
-exact gradient by reverse-mode autodiff mirror
-:mod:`simpilco.engine.propagation`.
+**Over the horizon** (:class:`ResidualDynamics`) the step replaces the GP
+step of :func:`~simpilco.engine.propagation.scan_prediction` (the real
+state is modelled directly: the zero reference);
+:func:`~simpilco.engine.evaluation.evaluate_policy` gives the expected
+return and its exact gradient by reverse-mode autodiff, as for the GP
+dynamics.
 """
 
 from __future__ import annotations
 
 import inspect
 from collections.abc import Callable
+from dataclasses import dataclass
 from functools import partial, wraps
 from typing import Any, NamedTuple
 
@@ -115,6 +117,7 @@ import jax.numpy as jnp
 from simpilco.engine.cost import SaturatingCost
 from simpilco.engine.gaussian import Gaussian, symmetrise
 from simpilco.engine.kernel import GPPosterior
+from simpilco.engine.policies import Policy
 from simpilco.engine.propagation import (
     Prediction,
     gp_at_features,
@@ -125,13 +128,10 @@ from simpilco.engine.propagation import (
 
 __all__ = [
     "METHODS",
+    "ResidualDynamics",
     "StepMoments",
     "simplified_model",
     "residual_moments",
-    "predict_trajectory_residual",
-    "expected_return_residual",
-    "expected_return_residual_and_grad",
-    "expected_return_residual_grad_and_prediction",
 ]
 
 METHODS = ("linearise", "unscented")
@@ -268,83 +268,50 @@ def _step(policy, angles, prepared, gp, mean, cov, ref_x, ref_u, *, simplified, 
     return nxt.mean, nxt.cov, u
 
 
-def _trajectory(policy, simplified, horizon, angles, method, params, gp, cost, init):
-    reference = zero_reference(horizon, init.mean.shape[0], policy.control_dim)
-    step = partial(_step, simplified=simplified, method=method)
-    return scan_prediction(policy, angles, params, gp, cost, init, reference, step)
+@jax.tree_util.register_pytree_node_class
+@dataclass(frozen=True)
+class ResidualDynamics:
+    """The residual model ``x_{t+1} = f(x_t, u_t) + g(x_t, u_t)`` (module docstring), as a pytree.
 
+    ``simplified`` is kept as a :func:`simplified_model`: its function, like
+    ``horizon``, ``angles`` and ``method``, is static (a new one compiles a new
+    program), its bound arrays and ``gp`` are traced.
 
-_STATIC = ("policy", "horizon", "angles", "method")
-
-
-@_jit_with_model(_STATIC)
-def predict_trajectory_residual(
-    policy: Any,
-    params: Any,
-    gp: GPPosterior,
-    cost: SaturatingCost,
-    init: Gaussian,
-    simplified: Simplified,
-    horizon: int,
-    angles: tuple[int, ...] = (),
-    method: str = "linearise",
-) -> Prediction:
-    """Propagate ``init`` (the distribution of ``x_0``) ``horizon`` steps through ``f + g``.
-
-    Args:
-        policy: a static policy description (:class:`~simpilco.engine.policies.RBFPolicy`
-            or :class:`~simpilco.engine.policies.LinearPolicy`).
-        params: its parameters ``theta``.
-        gp: residual GP on ``dynamics_features`` inputs, ``D`` outputs
-            (``x_{t+1} - f(x_t, u_t)``), or ``None`` for ``g = 0`` (the
-            simplified model alone, as the initial policy's refinement uses it).
-        cost: the saturating cost of the state.
-        init: Gaussian over ``x_0``.
+    Attributes:
         simplified: the simplified model ``f(x, u)``: a function (static,
             hashable: a module-level function or a bound method of a hashable
             object) or a :class:`jax.tree_util.Partial` whose bound arrays are
-            traced (module docstring).
-        horizon: number of steps ``H`` (static).
-        angles: indices of angle coordinates of the state (static).
-        method: ``"linearise"`` or ``"unscented"`` (static).
-
-    Returns:
-        :class:`~simpilco.engine.propagation.Prediction` of the state.
+            traced.
+        gp: residual GP on ``dynamics_features`` inputs, ``D`` outputs
+            (``x_{t+1} - f(x_t, u_t)``), or ``None`` for ``g = 0`` (the
+            simplified model alone, as the initial policy's refinement uses it).
+        horizon: number of steps ``H``.
+        angles: indices of the state's angle coordinates.
+        method: ``"linearise"`` or ``"unscented"``.
     """
-    return _trajectory(policy, simplified, horizon, angles, method, params, gp, cost, init)
 
+    simplified: Simplified
+    gp: GPPosterior | None
+    horizon: int
+    angles: tuple[int, ...]
+    method: str = "linearise"
 
-def _return(policy, simplified, horizon, angles, method, params, gp, cost, init):
-    prediction = _trajectory(policy, simplified, horizon, angles, method, params, gp, cost, init)
-    return prediction.costs[1:].sum()
+    def __post_init__(self):
+        object.__setattr__(self, "simplified", simplified_model(self.simplified))
+        object.__setattr__(self, "angles", tuple(self.angles))
 
+    def propagate(
+        self, policy: Policy, params: Any, cost: SaturatingCost, init: Gaussian
+    ) -> Prediction:
+        """``horizon`` steps of ``f + g`` from ``init``, the distribution of ``x_0``, in
+        :func:`~simpilco.engine.propagation.scan_prediction` (the zero reference)."""
+        reference = zero_reference(self.horizon, init.mean.shape[0], policy.control_dim)
+        step = partial(_step, simplified=self.simplified, method=self.method)
+        return scan_prediction(policy, self.angles, params, self.gp, cost, init, reference, step)
 
-@_jit_with_model(_STATIC)
-def expected_return_residual(
-    policy, params, gp, cost, init, simplified, horizon, angles=(), method="linearise"
-) -> jnp.ndarray:
-    """``J(theta) = sum_{t=1}^H E[c(x_t)]``; arguments as :func:`predict_trajectory_residual`."""
-    return _return(policy, simplified, horizon, angles, method, params, gp, cost, init)
+    def tree_flatten(self):
+        return (self.simplified, self.gp), (self.horizon, self.angles, self.method)
 
-
-@_jit_with_model(_STATIC)
-def expected_return_residual_and_grad(
-    policy, params, gp, cost, init, simplified, horizon, angles=(), method="linearise"
-):
-    """``(J, dJ/dtheta)`` with the gradient a pytree like ``params``."""
-    return jax.value_and_grad(_return, argnums=5)(
-        policy, simplified, horizon, angles, method, params, gp, cost, init
-    )
-
-
-@_jit_with_model(_STATIC)
-def expected_return_residual_grad_and_prediction(
-    policy, params, gp, cost, init, simplified, horizon, angles=(), method="linearise"
-):
-    """``((J, prediction), dJ/dtheta)`` from one compiled function (for L-BFGS)."""
-
-    def value(p):
-        prediction = _trajectory(policy, simplified, horizon, angles, method, p, gp, cost, init)
-        return prediction.costs[1:].sum(), prediction
-
-    return jax.value_and_grad(value, has_aux=True)(params)
+    @classmethod
+    def tree_unflatten(cls, static, traced) -> ResidualDynamics:
+        return cls(*traced, *static)

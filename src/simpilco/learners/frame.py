@@ -26,9 +26,10 @@ import numpy as np
 
 from simpilco.engine import (
     Gaussian,
+    GPDynamics,
     Reference,
     dynamics_features,
-    expected_return_grad_and_prediction,
+    evaluate_policy,
     zero_reference,
 )
 
@@ -78,13 +79,6 @@ class ModelFrame:
 
     def return_grad_and_prediction(self, policy, params, gp, cost, angles):
         """``((J, prediction), dJ/dtheta)`` of ``policy`` on the GP ``gp`` in this frame."""
-        return expected_return_grad_and_prediction(
-            policy,
-            params,
-            gp,
-            cost,
-            self.init,
-            self.reference,
-            tuple(angles),
-            reference_inputs=self.reference_inputs,
-        )
+        model = GPDynamics(gp, self.reference, tuple(angles), self.reference_inputs)
+        J, grad, prediction = evaluate_policy(policy, params, model, cost, self.init)
+        return (J, prediction), grad

@@ -30,11 +30,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from simpilco.engine import Gaussian, dynamics_features
+from simpilco.engine.evaluation import evaluate_policy
 from simpilco.engine.gp import GPPosterior, predict
-from simpilco.engine.residual import (
-    expected_return_residual_grad_and_prediction,
-    simplified_model,
-)
+from simpilco.engine.residual import ResidualDynamics, simplified_model
 
 __all__ = ["ResidualFrame", "batched_step", "with_gp_mean"]
 
@@ -112,14 +110,6 @@ class ResidualFrame:
 
     def return_grad_and_prediction(self, policy, params, gp, cost, angles):
         """``((J, prediction), dJ/dtheta)`` of ``policy`` on the residual model with GP ``gp``."""
-        return expected_return_residual_grad_and_prediction(
-            policy,
-            params,
-            gp,
-            cost,
-            self.init,
-            self.simplified_step,
-            self.horizon,
-            tuple(angles),
-            self.method,
-        )
+        model = ResidualDynamics(self.simplified_step, gp, self.horizon, tuple(angles), self.method)
+        J, grad, prediction = evaluate_policy(policy, params, model, cost, self.init)
+        return (J, prediction), grad
