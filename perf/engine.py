@@ -1,7 +1,7 @@
 """Benchmark of the probabilistic engine: J(theta) and dJ/dtheta.
 
-Prints one JSON object: per case the compile time of ``expected_return``
-and ``expected_return_and_grad`` (their first call, less one steady-state
+Prints one JSON object: per case the compile time of ``evaluate_policy``
+without and with the gradient (their first call, less one steady-state
 run; the first call itself is reported too), the steady-state
 median milliseconds of one evaluation of each, the problem sizes, the
 counted work (exponentials and approximate flops per evaluation) and how
@@ -56,14 +56,14 @@ import jax.numpy as jnp
 import numpy as np
 from jax.flatten_util import ravel_pytree
 
-import simpilco  # noqa: F401  (float64)
+import simpilco.engine  # noqa: F401  (float64)
 from simpilco.engine import (
     Gaussian,
+    GPDynamics,
     RBFPolicy,
     SaturatingCost,
     dynamics_features,
-    expected_return,
-    expected_return_and_grad,
+    evaluate_policy,
     gp_moments,
     make_data,
     posterior,
@@ -233,14 +233,15 @@ def count_work(E: int, n: int, H: int, N: int, F: int, P: int, d_in: int, D: int
 def run_case(name: str, repeats: int, profile: bool, machine_cache: dict) -> dict:
     system, E, n, H, N = CASES[name]
     p = build(system, n, H, N)
-    call_args = (p["params"], p["gp"], p["cost"], p["init"], p["reference"])
-    kw = {"angles": p["angles"]}
+    model = GPDynamics(p["gp"], p["reference"], p["angles"])
+    call_args = (p["policy"], p["params"], model, p["cost"], p["init"])
 
     def value():
-        return expected_return(p["policy"], *call_args, **kw)
+        return evaluate_policy(*call_args, gradient=False).J
 
     def value_and_grad():
-        return expected_return_and_grad(p["policy"], *call_args, **kw)
+        evaluation = evaluate_policy(*call_args)
+        return evaluation.J, evaluation.grad
 
     first_grad_s = _first_call_s(value_and_grad)
     first_J_s = _first_call_s(value)
@@ -270,8 +271,8 @@ def run_case(name: str, repeats: int, profile: bool, machine_cache: dict) -> dic
         "N_centres": N,
         "policy_features": p["P"],
         "params": int(grad_flat.size),
-        "compile_s": {"expected_return_and_grad": compile_grad_s, "expected_return": compile_J_s},
-        "first_call_s": {"expected_return_and_grad": first_grad_s, "expected_return": first_J_s},
+        "compile_s": {"J_and_grad": compile_grad_s, "J": compile_J_s},
+        "first_call_s": {"J_and_grad": first_grad_s, "J": first_J_s},
         "J_ms_median": J_ms,
         "J_and_grad_ms_median": G_ms,
         "J_ms_min": min(J_all),
@@ -372,10 +373,9 @@ def scaling(repeats: int) -> dict:
 
     def j_ms(n: int, H: int) -> float:
         p = build("cartpole", n, H, 10)
-        args = (p["params"], p["gp"], p["cost"], p["init"], p["reference"])
-        return _median_ms(lambda: expected_return(p["policy"], *args, angles=p["angles"]), repeats)[
-            0
-        ]
+        model = GPDynamics(p["gp"], p["reference"], p["angles"])
+        args = (p["policy"], p["params"], model, p["cost"], p["init"])
+        return _median_ms(lambda: evaluate_policy(*args, gradient=False).J, repeats)[0]
 
     by_n = {n: j_ms(n, 40) for n in SCALING_N}
     by_H = {H: j_ms(400, H) for H in SCALING_H}
@@ -419,7 +419,7 @@ def main(argv=None) -> int:
         print("[engine benchmark] scaling ...", file=sys.stderr, flush=True)
         extra["scaling"] = scaling(repeats)
     report = {
-        "benchmark": "simpilco.engine expected_return / expected_return_and_grad",
+        "benchmark": "simpilco.engine evaluate_policy: J and J + dJ/dtheta",
         "command": "python perf/engine.py " + " ".join(argv or sys.argv[1:]),
         "machine": {
             "platform": platform.platform(),

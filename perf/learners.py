@@ -22,7 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
-import simpilco  # noqa: F401  (float64)
+import simpilco.engine  # noqa: F401  (float64)
 from simpilco.learners import learn
 
 

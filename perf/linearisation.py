@@ -47,9 +47,9 @@ import jax.numpy as jnp
 import numpy as np
 from jax.flatten_util import ravel_pytree
 
-import simpilco  # noqa: F401  (float64)
-from simpilco.engine import RBFParams, RBFPolicy, SaturatingCost, cost
-from simpilco.engine.residual import METHODS, predict_trajectory_residual
+import simpilco.engine  # noqa: F401  (float64)
+from simpilco.engine import RBFParams, RBFPolicy, SaturatingCost, cost, evaluate_policy
+from simpilco.engine.residual import METHODS, ResidualDynamics
 from simpilco.learners.config import LearnerConfig
 from simpilco.learners.correction import CorrectedSystem
 from simpilco.learners.initial_policy import simplified_rollout
@@ -106,17 +106,10 @@ def _evaluate(system, policy, params, saturating, samples: int, seed: int) -> di
     mc_step = per_step.mean(axis=0)
     for method in METHODS:
         frame = ResidualFrame.for_system(system, method)
-        pred = predict_trajectory_residual(
-            policy,
-            params,
-            None,
-            saturating,
-            frame.init,
-            frame.simplified_step,
-            frame.horizon,
-            angles,
-            method,
-        )
+        model = ResidualDynamics(frame.simplified_step, None, frame.horizon, angles, method)
+        pred = evaluate_policy(
+            policy, params, model, saturating, frame.init, gradient=False
+        ).prediction
         step_error = np.abs(np.asarray(pred.costs[1:]) - mc_step)
         beyond = np.flatnonzero(step_error > _DIVERGED)
         result[f"J_{method}"] = float(np.sum(pred.costs[1:]))

@@ -36,8 +36,8 @@ import jax
 import numpy as np
 from _output import print_results
 
-import simpilco  # noqa: F401  (float64)
-from simpilco.engine import RBFPolicy, SaturatingCost
+import simpilco.engine  # noqa: F401  (float64)
+from simpilco.engine import RBFPolicy, SaturatingCost, evaluate_policy
 from simpilco.learners.correction import CorrectedSystem
 from simpilco.learners.initial_policy import anchored_cma
 from simpilco.learners.residual import ResidualFrame
@@ -73,7 +73,8 @@ def main() -> None:
         frame = ResidualFrame.for_system(model)
 
         def grad(frame=frame):
-            return frame.return_grad_and_prediction(policy, params, None, cost, angles)
+            dynamics = frame.dynamics(None, angles)
+            return evaluate_policy(policy, params, dynamics, cost, frame.init)
 
         def search(generations, model=model):
             return anchored_cma(

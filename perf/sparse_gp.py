@@ -45,12 +45,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-import simpilco  # noqa: F401  (float64)
+import simpilco.engine  # noqa: F401  (float64)
 from simpilco.engine import (
+    GPDynamics,
     RBFParams,
     RBFPolicy,
     SaturatingCost,
-    expected_return_and_grad,
+    evaluate_policy,
     fit_gp,
     fit_inducing_inputs,
     fitc_posterior,
@@ -142,9 +143,8 @@ def main() -> None:
     inputs_all, targets_all = frame.training_data(data_all, angles)
 
     def objective(post):
-        return lambda: expected_return_and_grad(
-            policy, params, post, cost, frame.init, frame.reference, angles
-        )
+        model = GPDynamics(post, frame.reference, angles)
+        return lambda: evaluate_policy(policy, params, model, cost, frame.init)
 
     results = []
     for n in sizes:

@@ -12,7 +12,7 @@ position and nothing else), for each ``--seeds``:
    share of ``--samples`` deterministic rollouts from initial states drawn
    from ``N(mu_0, S_0)`` (the Monte Carlo truth the two approximate);
 3. the same for every stage of
-   :func:`~simpilco.learners.initial_policy.refine_by_continuation`
+   :func:`~simpilco.learners.refinement.refine_by_continuation`
    (``--stage-iterations`` L-BFGS iterations a stage).
 
 With the same steps on the model fitted from real rollouts, an earlier measurement
@@ -36,18 +36,17 @@ import jax.numpy as jnp
 import numpy as np
 from _output import print_results
 
-import simpilco  # noqa: F401  (float64)
-from simpilco.engine import RBFPolicy, SaturatingCost
+import simpilco.engine  # noqa: F401  (float64)
+from simpilco.engine import RBFPolicy, SaturatingCost, evaluate_policy
 from simpilco.engine.residual import simplified_model
 from simpilco.learners.correction import CorrectedSystem
 from simpilco.learners.initial_policy import (
-    CONTINUATION_SCALES,
-    _rollouts_from,
-    _unravel,
     anchored_cma,
-    refine_by_continuation,
+    rollouts_from,
     sampled_costs,
+    unravel_flat,
 )
+from simpilco.learners.refinement import CONTINUATION_SCALES, refine_by_continuation
 from simpilco.learners.residual import ResidualFrame
 from simpilco.learners.strategies import strategy
 from simpilco.systems import get_system
@@ -88,14 +87,15 @@ def main() -> None:
     frames = {m: ResidualFrame.for_system(model_system, m) for m in ("linearise", "unscented")}
 
     def describe(theta) -> dict:
-        params = _unravel(policy)(jnp.asarray(theta))
+        params = unravel_flat(policy)(jnp.asarray(theta))
         out = {}
         for method, frame in frames.items():
-            (J, _), _ = frame.return_grad_and_prediction(policy, params, None, saturating, angles)
+            dynamics = frame.dynamics(None, angles)
+            J = evaluate_policy(policy, params, dynamics, saturating, frame.init, gradient=False).J
             out[f"J_{method}"] = float(J)
         xs, us = (
             np.asarray(a)
-            for a in _rollouts_from(model, policy, jnp.asarray(theta), starts, system.horizon)
+            for a in rollouts_from(model, policy, jnp.asarray(theta), starts, system.horizon)
         )
         ok = [system.is_success(Rollout(xs[i], us[i], times)) for i in range(len(starts))]
         out["J_sampled"] = float(sampled_costs(model, system, policy, theta, starts)[0])

@@ -189,11 +189,9 @@ def _loaded_by(argv):
 _LIGHT = [["--help"], ["--version"]] + [
     [name, "--help"] for name in ("systems", "resume", "plot", "export", "benchmark-report")
 ]
-_ROOT = "simpilco/__init__.py imports jax to switch it to float64"
 _HEAVY_PACKAGE = {
     "simulate": "simpilco.systems (for its policy names) loads jax",
-    "learn": "simpilco.learners (for its option specifications) loads jax, matplotlib and rich",
-    "benchmark": "simpilco.benchmark (for its suite names) loads jax, matplotlib and rich",
+    "benchmark": "simpilco.experiments (for its suite names) loads jax, matplotlib and rich",
 }
 
 
@@ -205,11 +203,9 @@ def test_help_loads_nothing_heavy_beyond_the_package_root(argv):
 
 @pytest.mark.parametrize(
     "argv",
-    [pytest.param(argv, marks=pytest.mark.xfail(strict=True, reason=_ROOT)) for argv in _LIGHT]
+    [*_LIGHT, ["learn", "--help"]]
     + [
-        pytest.param(
-            [name, "--help"], marks=pytest.mark.xfail(strict=True, reason=f"{_ROOT}; {why}")
-        )
+        pytest.param([name, "--help"], marks=pytest.mark.xfail(strict=True, reason=why))
         for name, why in _HEAVY_PACKAGE.items()
     ],
     ids=" ".join,

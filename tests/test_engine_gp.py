@@ -12,7 +12,7 @@ import pytest
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 
-import simpilco  # noqa: F401  (float64)
+import simpilco.engine  # noqa: F401  (float64)
 from simpilco.engine import (
     GPHyperparameters,
     fit_gp,
@@ -24,7 +24,7 @@ from simpilco.engine import (
     posterior,
     predict,
 )
-from simpilco.engine.gp import training_objective
+from simpilco.engine.gp_training import training_objective
 
 _gp_moments = jax.jit(gp_moments)
 

@@ -33,7 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import simpilco  # noqa: F401  (float64)
+import simpilco.engine  # noqa: F401  (float64)
 from simpilco.engine import (
     GPHyperparameters,
     LinearPolicy,

@@ -19,7 +19,7 @@ from test_engine_moments import (
     sample_gaussian,
 )
 
-import simpilco  # noqa: F401  (float64)
+import simpilco.engine  # noqa: F401  (float64)
 from simpilco.engine import (
     fit_gp,
     fit_inducing_inputs,

@@ -1,6 +1,6 @@
 """The source tree's layout: no import circle among simpilco's modules, and
 :mod:`simpilco.runs` below the learners. ``python tests/test_layout.py`` lists
-the modules over 400 lines.
+the modules and classes over their length limits.
 
 Every ``import`` counts, also one inside a function (a lazy import still
 ties the two modules together). A module importing a package's name
@@ -17,6 +17,7 @@ import simpilco
 
 SRC = Path(simpilco.__file__).parent
 LONGEST_MODULE = 400
+LONGEST_CLASS = 150
 
 
 def module_names() -> dict[str, Path]:
@@ -140,6 +141,35 @@ def over_long_modules() -> list[tuple[str, int]]:
     return sorted((n, k) for n, k in lengths.items() if k > LONGEST_MODULE)
 
 
+def class_lengths() -> dict[str, int]:
+    """``simpilco.x.Class`` -> its length in lines (decorators included), for every class."""
+    lengths = {}
+    for name, path in module_names().items():
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.ClassDef):
+                first = min([node.lineno, *(d.lineno for d in node.decorator_list)])
+                lengths[f"{name}.{node.name}"] = node.end_lineno - first + 1
+    return lengths
+
+
+def over_long_classes() -> list[tuple[str, int]]:
+    """Classes of ``src/simpilco`` over :data:`LONGEST_CLASS` lines."""
+    return sorted((n, k) for n, k in class_lengths().items() if k > LONGEST_CLASS)
+
+
+def test_the_length_checks_see_the_modules_and_classes():
+    assert "simpilco.learners.loop" in module_names()
+    assert class_lengths()["simpilco.runs.directory.RunDirectory"] > 10
+
+
+def test_no_module_over_the_longest_module():
+    assert over_long_modules() == []
+
+
+def test_no_class_over_the_longest_class():
+    assert over_long_classes() == []
+
+
 if __name__ == "__main__":
-    for name, lines in over_long_modules():
+    for name, lines in over_long_modules() + over_long_classes():
         print(f"{name}: {lines} lines")

@@ -14,7 +14,7 @@ from tiny_budgets import TINY_CMA
 from simpilco.errors import ConfigError
 from simpilco.learners import LearnerConfig, learn, resume
 from simpilco.learners.correction import CorrectedSystem, corrected_step, fit_correction
-from simpilco.learners.initial_policy import CONTINUATION_SCALES
+from simpilco.learners.refinement import CONTINUATION_SCALES
 from simpilco.systems import LearningSystem, get_system
 
 # Basis b(x, u) of the cart-pole: [x_c, dx_c, dtheta, u, sin theta, cos theta, 1].

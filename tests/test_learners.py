@@ -381,6 +381,14 @@ def test_resume_refuses_corrupt_or_foreign_directories(tmp_path, capsys, content
     assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before
 
 
+def test_the_options_offer_exactly_the_engines_moment_methods():
+    """options.py names them without importing JAX; they must stay the engine's."""
+    from simpilco.engine.residual import METHODS
+    from simpilco.learners.options import MOMENT_METHODS
+
+    assert MOMENT_METHODS == METHODS
+
+
 def test_residual_moments_must_be_a_known_method():
     with pytest.raises(ConfigError, match="residual_moments must be one of linearise, unscented"):
         LearnerConfig.build(learner="residual", residual_moments="sigma-points")

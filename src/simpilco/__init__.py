@@ -1,13 +1,10 @@
 """simpilco: data-efficient reinforcement learning with a simplified physics model.
 
-Importing the package switches JAX to float64: every GP and propagation
-computation in simpilco runs in double precision.
+Importing any of simpilco's numerical packages (:mod:`simpilco.engine`,
+:mod:`simpilco.systems`, :mod:`simpilco.learners`) switches JAX to float64;
+the package root itself loads no JAX.
 """
 
-import jax
-
-jax.config.update("jax_enable_x64", True)
-
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = ["__version__"]

@@ -5,7 +5,7 @@ deterministic simplified-model rollouts, found by CMA-ES
 (:func:`~simpilco.learners.initial_policy.anchored_cma` on a system with a
 goal state, else :func:`~simpilco.learners.initial_policy.plain_cma`), then
 refined by L-BFGS on its expected cost under the Gaussian propagation of the
-same model (:func:`~simpilco.learners.initial_policy.refine_under_propagation`).
+same model (:func:`~simpilco.learners.refinement.refine_under_propagation`).
 The result is stored in the run's ``reference.npz`` before it runs, and read
 back from there when the run is resumed.
 """
@@ -15,14 +15,9 @@ from __future__ import annotations
 import numpy as np
 
 from simpilco.learners.context import CMA_PROGRESS, LearningContext
-from simpilco.learners.initial_policy import (
-    InitialPolicy,
-    Refinement,
-    anchored_cma,
-    plain_cma,
-    refine_under_propagation,
-)
+from simpilco.learners.initial_policy import InitialPolicy, anchored_cma, plain_cma
 from simpilco.learners.options import CMAOptions
+from simpilco.learners.refinement import Refinement, refine_under_propagation
 from simpilco.learners.strategies.protocol import FirstPolicy
 
 __all__ = ["REFERENCE_FILE", "cma_first_policy", "cma_search", "refine"]

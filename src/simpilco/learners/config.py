@@ -138,13 +138,6 @@ class LearnerConfig:
         learner = data.pop("learner", "difference")
         return cls._from_flat(learner, {**ADDED_LATER, **data}, strict=False)
 
-    def option(self, name: str) -> Any:
-        """The value of a shared field or a learner option, by its flat name."""
-        flat = self.to_dict()
-        if name not in flat:
-            raise ConfigError(f"the {self.learner} learner has no option {name!r}")
-        return flat[name]
-
 
 ADDED_LATER: dict[str, Any] = {
     "correction": "none",

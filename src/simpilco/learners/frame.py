@@ -26,9 +26,9 @@ import numpy as np
 
 from simpilco.engine import (
     Gaussian,
+    GPDynamics,
     Reference,
     dynamics_features,
-    expected_return_grad_and_prediction,
     zero_reference,
 )
 
@@ -76,15 +76,7 @@ class ModelFrame:
             targets.append(s[1:] - s[:-1])
         return np.concatenate(inputs), np.concatenate(targets)
 
-    def return_grad_and_prediction(self, policy, params, gp, cost, angles):
-        """``((J, prediction), dJ/dtheta)`` of ``policy`` on the GP ``gp`` in this frame."""
-        return expected_return_grad_and_prediction(
-            policy,
-            params,
-            gp,
-            cost,
-            self.init,
-            self.reference,
-            tuple(angles),
-            reference_inputs=self.reference_inputs,
-        )
+    def dynamics(self, gp, angles: Sequence[int]) -> GPDynamics:
+        """The engine's model of this frame with the trained GP ``gp`` (propagated from
+        :attr:`init` by :func:`~simpilco.engine.evaluate_policy`)."""
+        return GPDynamics(gp, self.reference, tuple(angles), self.reference_inputs)

@@ -30,32 +30,13 @@ states ``x_j`` near the goal, weighted least squares gives
                = a - B t_s,
 
 so a candidate ``t_s`` determines the whole policy.
-
-**Refinement** (:func:`refine_under_propagation`, not in the thesis). CMA-ES
-scores deterministic rollouts, so it can return a policy whose rollouts
-succeed from every start it tried while the Gaussian propagation the
-learners predict with calls it a failure: on ``cartpole-band/k25`` the
-CMA-ES policy's simplified-model cost is 8.4 (median of 30 noisy rollouts
-from random starts, all 30 successes), but its expected cost under the
-linearised propagation of ``N(mu_0, S_0)`` through the same model is 36
-of 40. L-BFGS started there sees a flat, pessimistic ``J`` and stays. So
-the CMA-ES result is refined by L-BFGS on
-
-.. math::  J_f(\\theta) = \\sum_{t=1}^H \\mathbb{E}[c(x_t)], \\qquad
-           x_{t+1} = f(x_t, \\pi_\\theta(x_t)),\\ x_0 \\sim \\mathcal N(\\mu_0, \\Sigma_0),
-
-the residual model's propagation (:mod:`simpilco.engine.residual`) with
-``g = 0``. On that cart-pole 200 iterations (10 s) take ``J_f`` from 36 to
-7.5, and the refined policy's 30 rollouts cost 7.6 (28 successes): the
-prediction now matches the rollouts. The refined policy is kept only if
-``J_f`` fell.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import cache, partial
 
 import jax
@@ -64,25 +45,24 @@ import numpy as np
 import scipy.linalg
 from jax.flatten_util import ravel_pytree
 
-from simpilco.engine import Gaussian, RBFParams, RBFPolicy, SaturatingCost, cost
+from simpilco.engine import RBFParams, RBFPolicy, SaturatingCost, cost
 from simpilco.engine.policies import RBF_NOISE_STD, RBF_SIGNAL_STD, squash
 from simpilco.engine.residual import simplified_model
 from simpilco.engine.trig import features
-from simpilco.learners.optimisers import cmaes, lbfgs
-from simpilco.learners.residual import ResidualFrame, batched_step
+from simpilco.learners.optimisers import cmaes
+from simpilco.learners.residual import batched_step
 from simpilco.systems.integrate import open_loop_trajectory
 from simpilco.systems.rollout import Rollout
 
 __all__ = [
-    "CONTINUATION_SCALES",
     "InitialPolicy",
-    "Refinement",
     "anchored_cma",
+    "finish_search",
     "plain_cma",
-    "refine_by_continuation",
-    "refine_under_propagation",
+    "rollouts_from",
     "sampled_costs",
     "simplified_rollout",
+    "unravel_flat",
 ]
 
 _LQR_R = 0.1
@@ -141,7 +121,7 @@ def _rollout(model, policy, params, x0, horizon: int):
 
 
 @cache
-def _unravel(policy: RBFPolicy):
+def unravel_flat(policy: RBFPolicy):
     """Flat vector -> ``RBFParams`` of ``policy`` (the ``ravel_pytree`` layout of ``theta``)."""
     D = policy.state_dim
     with jax.ensure_compile_time_eval():  # concrete, even when first asked inside a trace
@@ -156,7 +136,7 @@ def _mean_costs(model, policy, flats, starts, saturating, horizon, angles):
     """``(P,)`` summed saturating cost of each flat policy ``(P, n)``, averaged over ``starts``."""
 
     def one(flat):
-        params = _unravel(policy)(flat)
+        params = unravel_flat(policy)(flat)
         states = jax.vmap(lambda x0: _rollout(model, policy, params, x0, horizon)[0])(starts)
         return cost(saturating, states[:, 1:], angles).sum(-1).mean()
 
@@ -164,9 +144,9 @@ def _mean_costs(model, policy, flats, starts, saturating, horizon, angles):
 
 
 @partial(jax.jit, static_argnames=("policy", "horizon"))
-def _rollouts_from(model, policy, flat, starts, horizon):
+def rollouts_from(model, policy, flat, starts, horizon):
     """States ``(S, H+1, D)`` and controls ``(S, H, F)`` of one flat policy from each start."""
-    params = _unravel(policy)(flat)
+    params = unravel_flat(policy)(flat)
     return jax.vmap(lambda x0: _rollout(model, policy, params, x0, horizon))(starts)
 
 
@@ -182,11 +162,13 @@ def _trajectories(model, x0s, controls):
     return jax.vmap(partial(open_loop_trajectory, model))(x0s, controls)
 
 
-def _finish(system, policy, flat, started, generations, evaluations, runs):
+def finish_search(system, policy, flat, started, generations, evaluations, runs):
+    """:class:`InitialPolicy` of the flat parameters ``flat``, with its simplified-model rollout
+    from the initial-state mean; ``started`` is the search's ``time.perf_counter()`` start."""
     x0 = jnp.asarray(system.init_mean, dtype=float)
     model = simplified_model(system.simplified_step)
     states, controls = (
-        a[0] for a in _rollouts_from(model, policy, jnp.asarray(flat), x0[None], system.horizon)
+        a[0] for a in rollouts_from(model, policy, jnp.asarray(flat), x0[None], system.horizon)
     )
     angles = tuple(system.angle_indices)
     total = float(cost(SaturatingCost.from_spec(system.cost), states[1:], angles).sum())
@@ -232,7 +214,9 @@ def plain_cma(
         seed=seed,
         callback=callback,
     )
-    return _finish(system, policy, result.x, started, result.iterations, result.evaluations, 1)
+    return finish_search(
+        system, policy, result.x, started, result.iterations, result.evaluations, 1
+    )
 
 
 class _GoalFit:
@@ -365,7 +349,7 @@ def anchored_cma(
         return _mean_costs(model, policy, flats, jnp.asarray(starts), sat, system.horizon, angles)
 
     def check(flat, x0s):
-        return _rollouts_from(model, policy, flat, x0s, system.horizon)
+        return rollouts_from(model, policy, flat, x0s, system.horizon)
 
     times = system.dt * np.arange(system.horizon + 1)
     best_key, best_flat = None, None
@@ -392,130 +376,7 @@ def anchored_cma(
         key = (not ok[0], -float(np.mean(ok[1:])), result.value)
         if best_key is None or key < best_key:
             best_key, best_flat = key, flat
-    return _finish(system, policy, best_flat, started, used, evaluations, runs)
-
-
-@dataclass(frozen=True)
-class Refinement:
-    """Result of :func:`refine_under_propagation`.
-
-    Attributes:
-        policy: the refined :class:`InitialPolicy` (the input one if ``J_f`` did not fall;
-            its ``seconds`` include the refinement).
-        J_before, J_after: ``J_f`` of the CMA-ES policy and of the one kept.
-        iterations: L-BFGS iterations made.
-        seconds: wall time of the refinement.
-    """
-
-    policy: InitialPolicy
-    J_before: float
-    J_after: float
-    iterations: int
-    seconds: float
-
-
-def _propagation_objective(system, policy: RBFPolicy, method: str, scale: float = 1.0):
-    """``flat -> (J_f, dJ_f/dflat)`` of the module docstring, from ``N(mu_0, scale S_0)``."""
-    unravel = _unravel(policy)
-    frame = ResidualFrame.for_system(system, method)
-    if scale != 1.0:
-        frame = replace(frame, init=Gaussian(frame.init.mean, scale * frame.init.cov))
-    saturating = SaturatingCost.from_spec(system.cost)
-    angles = tuple(system.angle_indices)
-
-    def value_and_grad(flat):  # the residual model's J with no GP: g = 0
-        (J, _), grad = frame.return_grad_and_prediction(
-            policy, unravel(jnp.asarray(flat)), None, saturating, angles
-        )
-        return float(J), np.asarray(ravel_pytree(grad)[0])
-
-    return value_and_grad
-
-
-def refine_under_propagation(
-    system,
-    policy: RBFPolicy,
-    found: InitialPolicy,
-    *,
-    iterations: int,
-    method: str = "linearise",
-    seed: int = 0,
-    callback: Callable[[int, float], None] | None = None,
-) -> Refinement:
-    """L-BFGS on ``J_f`` (module docstring, **Refinement**) from the CMA-ES policy ``found``."""
-    started = time.perf_counter()
-    value_and_grad = _propagation_objective(system, policy, method)
-    before = value_and_grad(found.theta)[0]
-    opt = lbfgs(
-        value_and_grad,
-        np.asarray(found.theta),
-        max_iterations=iterations,
-        restarts=1,
-        seed=seed,
-        callback=callback,
-    )
-    seconds = time.perf_counter() - started
-    if not opt.value < before:
-        kept = replace(found, seconds=found.seconds + seconds)
-        return Refinement(kept, before, before, opt.iterations, seconds)
-    refined = _finish(  # its seconds: the search's and the refinement's
-        system,
-        policy,
-        opt.x,
-        started - found.seconds,
-        found.generations,
-        found.evaluations,
-        found.runs,
-    )
-    return Refinement(refined, before, float(opt.value), opt.iterations, seconds)
-
-
-CONTINUATION_SCALES = (1e-4, 0.01, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.7, 1.0)
-"""Factors of ``S_0`` of :func:`refine_by_continuation`'s stages."""
-
-
-def refine_by_continuation(
-    system,
-    policy: RBFPolicy,
-    theta: np.ndarray,
-    *,
-    iterations: int,
-    method: str = "linearise",
-    seed: int = 0,
-    scales: tuple[float, ...] = CONTINUATION_SCALES,
-    callback: Callable[[int, float], None] | None = None,
-) -> list[np.ndarray]:
-    """The policies of L-BFGS on ``J_f`` from ``N(mu_0, s S_0)``, ``s`` growing stage by stage.
-
-    Each stage starts from the previous stage's policy (the first from
-    ``theta``) and keeps it where ``J_f`` did not fall. The point: with a
-    tiny ``s`` the Gaussian propagation is nearly the deterministic rollout
-    CMA-ES scored, so L-BFGS starts where a swing-up is visible, and each
-    widening asks for a little more robustness. On ``cartpole-band/k50``
-    the plain refinement at ``s = 1`` moved a CMA-ES swing-up (mean-start
-    cost 4.5) to a policy that does not swing up (cost 35), because the
-    linearised ``J_f`` of the swing-up is 38 of 40 while 1000 sampled
-    rollouts from ``N(mu_0, S_0)`` cost 17.4 on average
-    (``docs/notes/residual-correction.md``, "Where the k = 50 swing-up is lost").
-    Returns one policy per stage, in the order of ``scales``.
-    """
-    stages = []
-    current = np.asarray(theta, dtype=float)
-    for stage, scale in enumerate(scales):
-        value_and_grad = _propagation_objective(system, policy, method, scale)
-        before = value_and_grad(current)[0]
-        opt = lbfgs(
-            value_and_grad,
-            current,
-            max_iterations=iterations,
-            restarts=1,
-            seed=seed + stage,
-            callback=callback,
-        )
-        if opt.value < before:
-            current = np.asarray(opt.x)
-        stages.append(current)
-    return stages
+    return finish_search(system, policy, best_flat, started, used, evaluations, runs)
 
 
 def sampled_costs(model, system, policy: RBFPolicy, flats, starts) -> np.ndarray:

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import dataclasses
 import time
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,12 +26,18 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from simpilco.engine import GPHyperparameters, RBFParams, RBFPolicy, SaturatingCost
+from simpilco.engine import RBFParams, RBFPolicy, SaturatingCost
 from simpilco.learners.config import LearnerConfig
 from simpilco.learners.context import LearningContext
 from simpilco.learners.model_fit import fit_dynamics_gp
 from simpilco.learners.policy_search import default_policy_iterations
 from simpilco.learners.progress import Reporter
+from simpilco.learners.recording import (
+    last_gp_optimum,
+    latest_policy_params,
+    metrics_line,
+    record_real_rollout,
+)
 from simpilco.learners.strategies import FirstPolicy, Learner, strategy
 from simpilco.runs import RolloutRecord, RunDirectory
 from simpilco.systems import LearningSystem
@@ -124,11 +129,11 @@ class _Loop:
             if first.runs_first:
                 record = self._rollout(len(records), "initial", first.params, first.file)
             else:
-                record = self._rollout(len(records), "random", None, "")
+                record = record_real_rollout(ctx, len(records), "random", None, "")
             records.append(record)
-            metrics.append(self._metrics_line(record, time.perf_counter() - started, first))
+            metrics.append(self._metrics_line(record, time.perf_counter() - started, first.metrics))
             self._after_rollout(records, metrics)
-        params = self._latest_params(records, first.params)
+        params = latest_policy_params(ctx.run, records, first.params)
         while not self._done(metrics):
             params, record, line = self._iteration(records, first, params)
             records.append(record)
@@ -159,7 +164,7 @@ class _Loop:
         learned = self.learner.learn_model(ctx, first, usable)
         inputs, targets = learned.model.training_data(usable, ctx.angles)
         reporter.update(f"GP training on {len(inputs)} points")
-        gp = fit_dynamics_gp(ctx, inputs, targets, index, self._last_gp(records))
+        gp = fit_dynamics_gp(ctx, inputs, targets, index, last_gp_optimum(ctx.run, records))
         gp_seconds = reporter.end()
 
         reporter.begin(f"rollout {index}: policy optimisation")
@@ -204,67 +209,15 @@ class _Loop:
         return best.params, record, line
 
     def _rollout(self, index: int, kind: str, params, policy_file: str) -> RolloutRecord:
-        ctx, system = self.ctx, self.ctx.system
-        seed = ctx.seed(index, "rollout")
-        if params is None:
-            rng = np.random.default_rng(ctx.seed(index, "random-controls"))
-            u_max, F = system.u_max, system.control_dim
+        """Rollout ``index`` of the RBF policy with parameters ``params``, recorded."""
 
-            def act(_state):
-                return rng.uniform(-u_max, u_max, F)
-        else:
+        def act(state):
+            return np.asarray(self._act(params, jnp.asarray(state, dtype=float)))
 
-            def act(state):
-                return np.asarray(self._act(params, jnp.asarray(state, dtype=float)))
+        return record_real_rollout(self.ctx, index, kind, act, policy_file)
 
-        ctx.reporter.begin(f"rollout {index}: running on the real system")
-        rollout = system.real_rollout(act, seed=seed)
-        ctx.reporter.end()
-        failed = not system.in_bounds(rollout.states)
-        record = RolloutRecord(
-            index,
-            np.asarray(rollout.states),
-            np.asarray(rollout.controls),
-            np.asarray(rollout.times),
-            kind,
-            policy_file,
-            failed,
-            seed,
-        )
-        path = ctx.run.save_rollout(record)
-        if failed:
-            warnings.warn(
-                f"rollout {index} left the physical bounds or is not finite; kept in {path} "
-                f"but excluded from GP training",
-                RuntimeWarning,
-                stacklevel=2,
-            )
-        return record
-
-    def _metrics_line(
-        self, record: RolloutRecord, other_seconds: float, first: FirstPolicy | None, extra=None
-    ) -> dict:
-        """The ``metrics.jsonl`` line of a rollout; ``first`` for an initial rollout (its
-        policy's search is recorded with it), ``extra`` the iteration's own entries."""
-        system = self.ctx.system
-        per_step = system.cost_of(record.states)
-        line = {
-            "rollout": record.index,
-            "iteration": max(0, record.index - self.n_initial + 1),
-            "kind": record.kind,
-            "seed": record.seed,
-            "failed": record.failed,
-            "success": (not record.failed) and system.is_success(record.to_rollout()),
-            "realised_cost": float(np.nansum(per_step[1:])),
-            "interaction_seconds": float(record.times[-1] - record.times[0]),
-        }
-        if record.kind == "initial":
-            line.update(first.metrics)
-        line.update(extra or {})
-        line.setdefault("seconds_gp", 0.0)
-        line.setdefault("seconds_policy", 0.0)
-        line["seconds_other"] = max(0.0, other_seconds)
-        return line
+    def _metrics_line(self, record, other_seconds, first_metrics=None, extra=None) -> dict:
+        return metrics_line(self.ctx, record, self.n_initial, other_seconds, first_metrics, extra)
 
     def _after_rollout(self, records, metrics) -> None:
         ctx = self.ctx
@@ -280,29 +233,11 @@ class _Loop:
         """Metric lines for the recorded rollouts; rebuilds any the crash lost."""
         metrics = self.ctx.run.load_metrics()[: len(records)]
         for record in records[len(metrics) :]:
-            line = self._metrics_line(record, 0.0, first)
+            line = self._metrics_line(record, 0.0, first.metrics)
             line["rebuilt_after_crash"] = True
             metrics.append(line)
         self.ctx.run.rewrite_metrics(metrics)
         return metrics
-
-    def _last_gp(self, records) -> GPHyperparameters | None:
-        """The GP optimum of the last policy, saved with it before it ran."""
-        for record in reversed(records):
-            if record.kind == "policy":
-                stored = self.ctx.run.load_arrays(record.policy_file)
-                names = ["gp_" + f for f in GPHyperparameters._fields]
-                if not all(name in stored for name in names):  # written before they were kept
-                    return None
-                return GPHyperparameters(*(jnp.asarray(stored[name]) for name in names))
-        return None
-
-    def _latest_params(self, records, initial_params):
-        for record in reversed(records):
-            if record.kind == "policy":
-                stored = self.ctx.run.load_arrays(record.policy_file)
-                return RBFParams(*(jnp.asarray(stored[name]) for name in RBFParams._fields))
-        return initial_params
 
 
 def summarise(

@@ -16,8 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from simpilco.engine import Prediction, RBFParams
+from simpilco.engine import Prediction, RBFParams, evaluate_policy
 from simpilco.learners.context import LearningContext
+from simpilco.learners.learner_model import LearnerModel
 from simpilco.learners.optimisers import lbfgs
 
 __all__ = ["SearchResult", "default_policy_iterations", "evaluate", "lbfgs_search"]
@@ -50,16 +51,17 @@ def default_policy_iterations(system) -> int:
     return 150 if system.state_dim == 4 else 100
 
 
-def evaluate(ctx: LearningContext, model, dynamics, params: RBFParams) -> SearchResult:
-    """``J`` and the prediction of ``params`` on a learner's ``model`` with GP ``dynamics``."""
-    (J, prediction), _ = model.return_grad_and_prediction(
-        ctx.policy, params, dynamics, ctx.cost, ctx.angles
+def evaluate(ctx: LearningContext, model: LearnerModel, gp, params: RBFParams) -> SearchResult:
+    """``J`` and the prediction of ``params`` on a learner's ``model`` with trained GP ``gp``."""
+    dynamics = model.dynamics(gp, ctx.angles)
+    J, _, prediction = evaluate_policy(
+        ctx.policy, params, dynamics, ctx.cost, model.init, gradient=False
     )
     return SearchResult(float(J), params, prediction)
 
 
 def lbfgs_search(
-    ctx: LearningContext, model, dynamics, start: RBFParams, index: int
+    ctx: LearningContext, model: LearnerModel, gp, start: RBFParams, index: int
 ) -> SearchResult:
     """L-BFGS on ``J`` from ``start``: the lowest ``J`` evaluated, its point and prediction.
 
@@ -67,11 +69,10 @@ def lbfgs_search(
     was lower still.
     """
     best: dict = {}
+    dynamics = model.dynamics(gp, ctx.angles)
 
     def value_and_grad(params):
-        (J, prediction), grad = model.return_grad_and_prediction(
-            ctx.policy, params, dynamics, ctx.cost, ctx.angles
-        )
+        J, grad, prediction = evaluate_policy(ctx.policy, params, dynamics, ctx.cost, model.init)
         J = float(J)
         if np.isfinite(J) and J < best.get("J", np.inf):
             best.update(J=J, params=params, prediction=prediction)

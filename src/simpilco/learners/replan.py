@@ -9,7 +9,7 @@ iteration therefore also searches afresh and picks one of the two:
   corrected model's propagation, then L-BFGS with the GP; the lower
   predicted ``J`` of it and of L-BFGS from the previous policy;
 * ``replan_select = "sampled"``: the CMA-ES policy refined by continuation
-  (:func:`~simpilco.learners.initial_policy.refine_by_continuation`), then
+  (:func:`~simpilco.learners.refinement.refine_by_continuation`), then
   L-BFGS with the GP; among the CMA-ES policy, every stage of the
   continuation and the two L-BFGS results, the one with the lowest mean cost
   over sampled rollouts of the corrected model plus the GP's mean
@@ -29,13 +29,9 @@ from jax.flatten_util import ravel_pytree
 
 from simpilco.learners.cma_start import cma_search, refine
 from simpilco.learners.context import LearningContext
-from simpilco.learners.initial_policy import (
-    CONTINUATION_SCALES,
-    InitialPolicy,
-    refine_by_continuation,
-    sampled_costs,
-)
+from simpilco.learners.initial_policy import InitialPolicy, sampled_costs
 from simpilco.learners.policy_search import SearchResult, evaluate, lbfgs_search
+from simpilco.learners.refinement import CONTINUATION_SCALES, refine_by_continuation
 from simpilco.learners.residual import with_gp_mean
 
 __all__ = ["SAMPLED_STARTS", "replan"]

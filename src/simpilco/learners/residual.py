@@ -15,9 +15,8 @@ trajectory. The policy is evaluated by
 policy is the ``difference`` learner's CMA-ES policy on the simplified
 model; afterwards the loop is ``pilco``'s.
 
-:class:`ResidualFrame` offers the two methods the loop calls on a
-:class:`~simpilco.learners.frame.ModelFrame`: ``training_data`` and
-``return_grad_and_prediction``.
+:class:`ResidualFrame` is a :class:`~simpilco.learners.learner_model.LearnerModel`,
+as :class:`~simpilco.learners.frame.ModelFrame` is.
 """
 
 from __future__ import annotations
@@ -31,10 +30,7 @@ import numpy as np
 
 from simpilco.engine import Gaussian, dynamics_features
 from simpilco.engine.gp import GPPosterior, predict
-from simpilco.engine.residual import (
-    expected_return_residual_grad_and_prediction,
-    simplified_model,
-)
+from simpilco.engine.residual import ResidualDynamics, simplified_model
 
 __all__ = ["ResidualFrame", "batched_step", "with_gp_mean"]
 
@@ -110,16 +106,7 @@ class ResidualFrame:
             targets.append(states[1:] - predicted)
         return np.concatenate(inputs), np.concatenate(targets)
 
-    def return_grad_and_prediction(self, policy, params, gp, cost, angles):
-        """``((J, prediction), dJ/dtheta)`` of ``policy`` on the residual model with GP ``gp``."""
-        return expected_return_residual_grad_and_prediction(
-            policy,
-            params,
-            gp,
-            cost,
-            self.init,
-            self.simplified_step,
-            self.horizon,
-            tuple(angles),
-            self.method,
-        )
+    def dynamics(self, gp, angles: Sequence[int]) -> ResidualDynamics:
+        """The engine's residual model with GP ``gp`` (``None``: the simplified model alone),
+        propagated from :attr:`init` by :func:`~simpilco.engine.evaluate_policy`."""
+        return ResidualDynamics(self.simplified_step, gp, self.horizon, tuple(angles), self.method)

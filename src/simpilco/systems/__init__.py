@@ -19,6 +19,7 @@ Importing this package also registers the Gymnasium environments
 and ``simpilco/CartPoleBand-v0`` (see :mod:`simpilco.systems.gym_envs`).
 """
 
+import simpilco._x64  # noqa: F401  (float64 before any array)
 from simpilco.systems.cartpole import CartPoleBandConfig
 from simpilco.systems.custom import UserSystem
 from simpilco.systems.pendulum import PendulumSpringConfig

@@ -25,8 +25,10 @@ import numpy as np
 from simpilco.engine import RBFParams
 from simpilco.learners.config import LearnerConfig
 from simpilco.learners.context import LearningContext
+from simpilco.learners.learner_model import LearnerModel
 from simpilco.learners.model_fit import FittedGP
 from simpilco.learners.policy_search import SearchResult
+from simpilco.systems import LearningSystem
 
 __all__ = ["FirstPolicy", "Improvement", "LearnedModel", "Learner"]
 
@@ -57,16 +59,16 @@ class LearnedModel:
     """A learner's model of the real data, before its GP is trained.
 
     Attributes:
-        model: gives the GP's training data (``training_data``) and evaluates a
-            policy on the model with a trained GP (``return_grad_and_prediction``).
+        model: gives the GP's training data and, with the trained GP, the engine's
+            dynamics model the policy is evaluated on.
         system: the system whose simplified model it corrects (the system
             itself, or a :class:`~simpilco.learners.correction.CorrectedSystem`).
         arrays: arrays saved with the policy optimised on it.
         metrics: entries of the ``metrics.jsonl`` line.
     """
 
-    model: Any
-    system: Any
+    model: LearnerModel
+    system: LearningSystem
     arrays: dict[str, np.ndarray] = field(default_factory=dict)
     metrics: dict[str, Any] = field(default_factory=dict)
 

@@ -1,0 +1,126 @@
+"""What the loop writes of each real rollout and reads back of the policies it saved.
+
+A real rollout is written to the run directory (:mod:`simpilco.runs`) the
+moment it returns, before the learner does anything else with it; its
+``metrics.jsonl`` line follows. A resumed run reads its last policy and its
+last GP optimum back from the policy files.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+from typing import Any
+
+import jax.numpy as jnp
+import numpy as np
+
+from simpilco.engine import GPHyperparameters, RBFParams
+from simpilco.learners.context import LearningContext
+from simpilco.runs import RolloutRecord, RunDirectory
+
+__all__ = ["last_gp_optimum", "latest_policy_params", "metrics_line", "record_real_rollout"]
+
+
+def record_real_rollout(
+    ctx: LearningContext,
+    index: int,
+    kind: str,
+    act: Callable[[np.ndarray], np.ndarray] | None,
+    policy_file: str,
+) -> RolloutRecord:
+    """Run rollout ``index`` on the real system and write it to the run directory.
+
+    ``act`` maps a state to a control; ``None`` draws uniform random
+    controls in ``[-u_max, u_max]`` (seeded by the rollout's index). A
+    rollout that leaves the physical bounds or is not finite is kept,
+    marked failed, and excluded from GP training.
+    """
+    system = ctx.system
+    seed = ctx.seed(index, "rollout")
+    if act is None:
+        rng = np.random.default_rng(ctx.seed(index, "random-controls"))
+        u_max, F = system.u_max, system.control_dim
+
+        def act(_state):
+            return rng.uniform(-u_max, u_max, F)
+
+    ctx.reporter.begin(f"rollout {index}: running on the real system")
+    rollout = system.real_rollout(act, seed=seed)
+    ctx.reporter.end()
+    failed = not system.in_bounds(rollout.states)
+    record = RolloutRecord(
+        index,
+        np.asarray(rollout.states),
+        np.asarray(rollout.controls),
+        np.asarray(rollout.times),
+        kind,
+        policy_file,
+        failed,
+        seed,
+    )
+    path = ctx.run.save_rollout(record)
+    if failed:
+        warnings.warn(
+            f"rollout {index} left the physical bounds or is not finite; kept in {path} "
+            f"but excluded from GP training",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+    return record
+
+
+def metrics_line(
+    ctx: LearningContext,
+    record: RolloutRecord,
+    n_initial: int,
+    other_seconds: float,
+    first_metrics: dict[str, Any] | None = None,
+    extra: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """The ``metrics.jsonl`` line of a rollout: its outcome and where its time went.
+
+    ``first_metrics`` (for an initial rollout: its policy's search) and
+    ``extra`` (a learning iteration's own entries) are added to it.
+    """
+    system = ctx.system
+    per_step = system.cost_of(record.states)
+    line = {
+        "rollout": record.index,
+        "iteration": max(0, record.index - n_initial + 1),
+        "kind": record.kind,
+        "seed": record.seed,
+        "failed": record.failed,
+        "success": (not record.failed) and system.is_success(record.to_rollout()),
+        "realised_cost": float(np.nansum(per_step[1:])),
+        "interaction_seconds": float(record.times[-1] - record.times[0]),
+    }
+    if record.kind == "initial":
+        line.update(first_metrics or {})
+    line.update(extra or {})
+    line.setdefault("seconds_gp", 0.0)
+    line.setdefault("seconds_policy", 0.0)
+    line["seconds_other"] = max(0.0, other_seconds)
+    return line
+
+
+def last_gp_optimum(run: RunDirectory, records: list[RolloutRecord]) -> GPHyperparameters | None:
+    """The GP optimum of the last policy, saved with it before it ran (``None``: no
+    policy yet, or one written before the optimum was kept)."""
+    for record in reversed(records):
+        if record.kind == "policy":
+            stored = run.load_arrays(record.policy_file)
+            names = ["gp_" + f for f in GPHyperparameters._fields]
+            if not all(name in stored for name in names):
+                return None
+            return GPHyperparameters(*(jnp.asarray(stored[name]) for name in names))
+    return None
+
+
+def latest_policy_params(run: RunDirectory, records: list[RolloutRecord], initial: RBFParams):
+    """Parameters of the last optimised policy that ran, else ``initial``."""
+    for record in reversed(records):
+        if record.kind == "policy":
+            stored = run.load_arrays(record.policy_file)
+            return RBFParams(*(jnp.asarray(stored[name]) for name in RBFParams._fields))
+    return initial
