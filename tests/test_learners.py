@@ -407,3 +407,31 @@ def test_difference_learner_solves_the_spring_pendulum(tmp_path):
                    plots=False, max_rollouts=15)  # fmt: skip
     assert result.success
     assert result.rollouts_to_success <= 15
+
+
+@pytest.fixture(scope="module")
+def short_pilco_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("damaged") / "run"
+    learn("pendulum", "pilco", seed=0, out=out, max_rollouts=2, **TINY)
+    return out
+
+
+@pytest.mark.parametrize("damaged", ["rollouts/rollout_001.npz", "policies/policy_001.npz"])
+@pytest.mark.parametrize("command", [["resume", "--max-rollouts", "3"], ["plot"]])
+def test_a_damaged_file_is_named_in_one_line_and_nothing_is_touched(
+    short_pilco_run, tmp_path, capsys, damaged, command
+):
+    """A truncated .npz (a copy cut short, a full disk) once raised zipfile.BadZipFile."""
+    import shutil
+
+    out = tmp_path / "run"
+    shutil.copytree(short_pilco_run, out)
+    file = out / damaged
+    file.write_bytes(file.read_bytes()[: file.stat().st_size // 2])
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    assert main([command[0], str(out), *command[1:]]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+    assert str(file) in err and "damaged" in err
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before

@@ -170,8 +170,18 @@ def learning_curves(path: Path, curves: dict[str, np.ndarray], title: str) -> Pa
 
 
 def plot_run(run: RunDirectory, system: System) -> list[Path]:
-    """(Re)draw every figure of a run directory."""
-    paths = [iteration_figure(run, system, r) for r in run.load_rollouts()]
+    """(Re)draw every figure of a run directory.
+
+    Every file is read before the first figure is drawn, so a damaged one
+    stops the redraw with a :class:`~simpilco.runs.RunDirectoryError` and
+    leaves the figures as they were.
+    """
+    records = run.load_rollouts()
+    run.load_arrays("reference.npz")
+    for record in records:
+        if record.kind == "policy":
+            run.load_arrays(record.policy_file)
+    paths = [iteration_figure(run, system, r) for r in records]
     metrics = run.load_metrics()
     if metrics:
         paths.append(learning_curve(run.path / "figures" / "learning_curve.png", metrics))

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Generic, Protocol, TypeVar
@@ -25,6 +26,7 @@ from simpilco.runs.layout import (
     SUBDIRECTORIES,
     SUMMARY,
     RunDirectoryError,
+    read_arrays,
     read_config_document,
     read_rollouts,
     rollout_path,
@@ -122,11 +124,7 @@ class RunDirectory(Generic[ConfigT]):
         path = self.path / relative
         if not path.is_file():
             return None
-        try:
-            with np.load(path) as z:
-                return {k: z[k] for k in z.files}
-        except (OSError, ValueError) as exc:
-            raise RunDirectoryError(f"{path} is corrupt: {exc}") from None
+        return read_arrays(path, _remedy(relative))
 
     # ---- metrics and summary -----------------------------------------------------------
     def append_metrics(self, line: dict[str, Any]) -> None:
@@ -153,3 +151,15 @@ class RunDirectory(Generic[ConfigT]):
         """``summary.json`` if present."""
         path = self.path / SUMMARY
         return json.loads(path.read_text()) if path.is_file() else None
+
+
+def _remedy(relative: str) -> str:
+    """What to do about the damaged run file ``relative``."""
+    policy = re.fullmatch(r"policies/policy_(\d+)\.npz", relative)
+    if policy is None:
+        return "restore it from a copy: the run cannot continue without it"
+    index = int(policy.group(1))
+    return (
+        f"restore it from a copy, or move it and every rollout from rollout_{index:03d}.npz on "
+        f"out of the run directory to continue the run from rollout {index}"
+    )

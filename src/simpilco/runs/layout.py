@@ -18,6 +18,8 @@ Layout::
 from __future__ import annotations
 
 import json
+import zipfile
+import zlib
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +36,7 @@ __all__ = [
     "SUBDIRECTORIES",
     "SUMMARY",
     "RunDirectoryError",
+    "read_arrays",
     "read_config_document",
     "read_rollouts",
     "rollout_path",
@@ -50,6 +53,21 @@ SUBDIRECTORIES = ("rollouts", "policies", "figures")
 
 class RunDirectoryError(SimpilcoError):
     """A run directory that cannot be created, or read back for ``resume``."""
+
+
+_DAMAGED = (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile, zlib.error)
+"""What ``np.load`` of a truncated, overwritten or foreign ``.npz`` raises."""
+
+
+def read_arrays(file: Path, remedy: str) -> dict[str, np.ndarray]:
+    """Every array of the ``.npz`` ``file``, read in full; a damaged file is a
+    :class:`RunDirectoryError` naming it and saying what to do (``remedy``)."""
+    try:
+        with np.load(file, allow_pickle=False) as z:
+            return {name: z[name] for name in z.files}
+    except _DAMAGED as exc:
+        reason = " ".join(str(exc).split()) or type(exc).__name__
+        raise RunDirectoryError(f"{file} is damaged ({reason}); {remedy}") from None
 
 
 def read_config_document(path: Path) -> dict[str, Any]:
@@ -98,20 +116,24 @@ def read_rollouts(path: Path) -> list[RolloutRecord]:
         index = int(file.stem.split("_")[1])
         if index != expected:
             raise RunDirectoryError(f"rollout {expected} is missing from {file.parent}")
+        z = read_arrays(
+            file,
+            f"restore it from a copy, or move it and every later rollout out of "
+            f"{file.parent} to continue the run from rollout {index}",
+        )
         try:
-            with np.load(file) as z:
-                records.append(
-                    RolloutRecord(
-                        index,
-                        z["states"],
-                        z["controls"],
-                        z["times"],
-                        str(z["kind"]),
-                        str(z["policy_file"]),
-                        bool(z["failed"]),
-                        int(z["seed"]),
-                    )
+            records.append(
+                RolloutRecord(
+                    index,
+                    z["states"],
+                    z["controls"],
+                    z["times"],
+                    str(z["kind"]),
+                    str(z["policy_file"]),
+                    bool(z["failed"]),
+                    int(z["seed"]),
                 )
-        except (OSError, KeyError, ValueError) as exc:
-            raise RunDirectoryError(f"{file} is corrupt: {exc}") from None
+            )
+        except KeyError as exc:
+            raise RunDirectoryError(f"{file} is damaged: it lacks {exc}") from None
     return records

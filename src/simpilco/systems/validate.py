@@ -106,17 +106,22 @@ def vector(label: str, value: object, dim: int | None = None) -> np.ndarray:
     return _readonly(arr)
 
 
+def _per_coordinate(label: str, value: object, dim: int) -> np.ndarray:
+    """A number (broadcast to every coordinate) or ``dim`` numbers, as floats; NaN where
+    ``value`` is not numeric, so the caller's range check rejects it with its own message."""
+    try:
+        arr = _floats(label, value)
+    except ConfigError:
+        arr = np.array([np.nan])
+    return np.full(dim, float(arr)) if arr.ndim == 0 else arr
+
+
 def spread(label: str, value: object, dim: int, *, ge: float) -> np.ndarray:
     """A number or ``dim`` numbers, each finite and ``>= ge``, as a read-only ``(dim,)`` array.
 
     A single number applies to every coordinate.
     """
-    try:
-        arr = _floats(label, value)
-    except ConfigError:
-        arr = np.array([np.nan])
-    if arr.ndim == 0:
-        arr = np.full(dim, float(arr))
+    arr = _per_coordinate(label, value, dim)
     if arr.shape != (dim,) or not (np.all(np.isfinite(arr)) and np.all(arr >= ge)):
         raise ConfigError(
             f"{label} must be >= {ge:g} and finite (a number or ({dim},)), got {value!r}"
@@ -126,12 +131,7 @@ def spread(label: str, value: object, dim: int, *, ge: float) -> np.ndarray:
 
 def limits(label: str, value: object, dim: int) -> np.ndarray:
     """Bounds ``> 0`` on ``|x_i|`` (``inf``: unbounded), a number or ``(dim,)``, read-only."""
-    try:
-        arr = _floats(label, value)
-    except ConfigError:
-        arr = np.array([np.nan])
-    if arr.ndim == 0:
-        arr = np.full(dim, float(arr))
+    arr = _per_coordinate(label, value, dim)
     if arr.shape != (dim,) or np.any(np.isnan(arr)) or np.any(arr <= 0):
         raise ConfigError(
             f"{label} must be > 0 (inf: unbounded), a number or ({dim},), got {value!r}"
