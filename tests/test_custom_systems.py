@@ -275,3 +275,38 @@ def test_nan_states_count_as_failed(factory_file, monkeypatch):
     system = get_system(f"{factory_file}:make_system")
     rollout = system.real_rollout(lambda x: np.zeros(1), seed=0)
     assert not system.in_bounds(rollout.states) and not system.is_success(rollout)
+
+
+def test_a_factory_that_rejects_a_value_is_a_one_line_error(tmp_path, capsys):
+    """``--set mass=nan`` raised in the factory and ended in a traceback."""
+    (tmp_path / "strict.py").write_text(
+        "import math\n"
+        "def make_system(mass=1.0):\n"
+        "    if not math.isfinite(mass):\n"
+        "        raise ValueError(f'mass must be finite, got {mass}')\n"
+    )
+    spec = f"{tmp_path / 'strict.py'}:make_system"
+    with pytest.raises(ConfigError, match=r"make_system\(mass=nan\) raised ValueError: mass must"):
+        get_system(spec, mass=float("nan"))
+    out = tmp_path / "run"
+    assert main(["learn", "--system", spec, "--set", "mass=nan", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "Traceback" not in err and "mass must be finite" in err
+    assert not out.exists()
+
+
+def test_a_factory_file_imports_a_module_beside_it(tmp_path, monkeypatch):
+    (tmp_path / "rig_constants.py").write_text("STIFFNESS = 3.0\n")
+    (tmp_path / "rig.py").write_text(
+        "from rig_constants import STIFFNESS\n"
+        + FACTORY.replace("def make_system(stiffness=4.0", "def make_system(stiffness=STIFFNESS")
+    )
+    monkeypatch.chdir(tmp_path.parent)  # not the file's folder
+    monkeypatch.setattr("sys.path", list(__import__("sys").path))
+    system = get_system(f"{tmp_path / 'rig.py'}:make_system")
+    assert system.name == "spring-mass"
+
+
+def test_a_file_without_its_factory_says_how_to_name_it(factory_file):
+    with pytest.raises(ConfigError, match=r"FILE\.py:FACTORY.*make_system"):
+        get_system(str(factory_file))

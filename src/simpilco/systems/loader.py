@@ -20,13 +20,37 @@ from simpilco.systems.custom import UserSystem
 from simpilco.systems.system import System
 from simpilco.systems.user_rollout import first_line
 
-__all__ = ["is_user_spec", "load_user_system"]
+__all__ = ["is_user_spec", "load_user_system", "looks_like_a_file", "missing_factory_error"]
 
 
 def is_user_spec(name: str) -> bool:
     """Whether ``name`` has the ``file.py:factory`` / ``module:factory`` form."""
     head, sep, tail = name.rpartition(":")
     return bool(sep and head and tail)
+
+
+def looks_like_a_file(name: str) -> bool:
+    """Whether ``name`` is a Python file given without its ``:factory``."""
+    return name.endswith(".py") or (Path(name).expanduser().suffix == "" and Path(name).is_file())
+
+
+def missing_factory_error(name: str) -> ConfigError:
+    """The error for ``--system FILE.py`` without ``:FACTORY``, naming the file's functions."""
+    hint = ""
+    if Path(name).expanduser().is_file():
+        module, _ = _load_module(name, name)
+        functions = sorted(
+            n
+            for n, v in vars(module).items()
+            if inspect.isfunction(v) and v.__module__ == module.__name__ and not n.startswith("_")
+        )
+        if functions:
+            likely = next((f for f in functions if "system" in f), functions[0])
+            hint = f"; its functions: {', '.join(functions)} (e.g. {name}:{likely})"
+    return ConfigError(
+        f"--system {name} names a file but not its factory: give it as FILE.py:FACTORY, the "
+        f"function that returns the system{hint}"
+    )
 
 
 def _load_module(target: str, spec: str) -> tuple[Any, str]:
@@ -45,6 +69,8 @@ def _load_module(target: str, spec: str) -> tuple[Any, str]:
             raise ConfigError(f"cannot import {path} as Python (from --system {spec!r})")
         module = importlib.util.module_from_spec(loader)
         sys.modules[module_name] = module
+        if str(path.parent) not in sys.path:  # as `python file.py` would: modules beside it
+            sys.path.insert(0, str(path.parent))
         try:
             loader.loader.exec_module(module)
         except Exception as exc:
@@ -91,7 +117,16 @@ def load_user_system(spec: str, **overrides: Any) -> UserSystem | System:
             f"{attr} does not accept {', '.join(sorted(overrides))} ({exc}); its parameters: "
             f"{params}"
         ) from None
-    system = factory(**overrides)
+    try:
+        system = factory(**overrides)
+    except ConfigError:
+        raise
+    except Exception as exc:
+        call = ", ".join(f"{k}={v!r}" for k, v in sorted(overrides.items()))
+        raise ConfigError(
+            f"{attr}({call}) raised {first_line(exc)} (the factory in {target}; --set gives "
+            f"its arguments)"
+        ) from exc
     if isinstance(system, UserSystem):
         return system.loaded_as(spec, source, overrides)
     if isinstance(system, System):

@@ -39,7 +39,12 @@ import dataclasses
 from simpilco.errors import ConfigError, UnknownSystemError
 from simpilco.systems.cartpole import CartPoleBandConfig
 from simpilco.systems.custom import UserSystem
-from simpilco.systems.loader import is_user_spec, load_user_system
+from simpilco.systems.loader import (
+    is_user_spec,
+    load_user_system,
+    looks_like_a_file,
+    missing_factory_error,
+)
 from simpilco.systems.pendulum import PendulumSpringConfig
 from simpilco.systems.system import Config, System
 
@@ -111,6 +116,8 @@ def get_system(name: str, **overrides) -> System | UserSystem:
     if is_user_spec(name):
         return load_user_system(name, **overrides)
     canonical = ALIASES.get(name, name)
+    if canonical not in NAMED and looks_like_a_file(name):
+        raise missing_factory_error(name)
     if canonical not in NAMED:
         raise UnknownSystemError(name, [*NAMED, *ALIASES])
     base = NAMED[canonical]
