@@ -435,3 +435,59 @@ def test_a_damaged_file_is_named_in_one_line_and_nothing_is_touched(
     assert len(err.strip().splitlines()) == 1
     assert str(file) in err and "damaged" in err
     assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+
+
+def test_the_summary_says_whether_the_run_is_running_stopped_or_spent_its_budget(tmp_path):
+    """A killed run's summary read 'success: false' like a finished failure."""
+    seen = []
+
+    def should_stop(out=tmp_path / "budget"):
+        summary = out / "summary.json"
+        seen.append(json.loads(summary.read_text())["state"] if summary.exists() else None)
+        return False
+
+    learn(
+        "pendulum",
+        "pilco",
+        seed=0,
+        out=tmp_path / "budget",
+        max_rollouts=2,
+        should_stop=should_stop,
+        **TINY,
+    )
+    assert seen[1:] == ["running"] * (len(seen) - 1) and len(seen) >= 2
+    assert json.loads((tmp_path / "budget" / "summary.json").read_text())["state"] == "budget"
+
+    learn(
+        "pendulum",
+        "pilco",
+        seed=0,
+        out=tmp_path / "stopped",
+        max_rollouts=3,
+        should_stop=lambda: (tmp_path / "stopped" / "rollouts" / "rollout_001.npz").exists(),
+        **TINY,
+    )
+    summary = json.loads((tmp_path / "stopped" / "summary.json").read_text())
+    assert (summary["state"], summary["rollouts"]) == ("stopped", 2)
+
+
+def test_an_interrupted_run_says_so_and_resume_of_a_spent_run_says_it_is_done(
+    tmp_path, monkeypatch, capsys
+):
+    import simpilco.learners.policy_search as policy_search
+
+    def interrupt(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    out = tmp_path / "run"
+    monkeypatch.setattr(policy_search, "lbfgs", interrupt)
+    argv = ["learn", "--system", "pendulum", "--learner", "pilco", "--out", str(out)]
+    assert main([*argv, "--max-rollouts", "2", "--quiet", *TINY_CLI]) == 130
+    assert json.loads((out / "summary.json").read_text())["state"] == "interrupted"
+    monkeypatch.undo()
+    assert main(["resume", str(out), "--quiet"]) == 0
+    assert json.loads((out / "summary.json").read_text())["state"] == "budget"
+    capsys.readouterr()
+    assert main(["resume", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "nothing to do" in err and "--max-rollouts" in err

@@ -42,7 +42,35 @@ from simpilco.learners.strategies import FirstPolicy, Learner, strategy
 from simpilco.runs import RolloutRecord, RunDirectory
 from simpilco.systems import LearningSystem
 
-__all__ = ["LearningResult", "resolve_defaults", "run_centres", "run_learning", "summarise"]
+__all__ = [
+    "RUN_STATES",
+    "LearningResult",
+    "resolve_defaults",
+    "run_centres",
+    "run_learning",
+    "run_state",
+    "summarise",
+]
+
+RUN_STATES = {
+    "running": "the loop is running (or was killed before it could say otherwise)",
+    "finished": "a rollout succeeded and the confirmations asked for followed",
+    "budget": "the budget of real rollouts is spent without finishing",
+    "stopped": "stopped between rollouts by its caller (a wall-clock budget)",
+    "interrupted": "interrupted by Ctrl-C or an error; resume continues it",
+}
+"""``summary.json``'s ``state``: where the run stands."""
+
+
+def run_state(config: LearnerConfig, metrics: list[dict]) -> str:
+    """``"finished"``, ``"budget"`` or ``"running"`` (more rollouts to make) for a run with
+    the metrics lines ``metrics`` under ``config``'s budget and confirmations."""
+    first = next((m["rollout"] for m in metrics if m["success"]), None)
+    if first is not None and len(metrics) >= first + 1 + config.confirm_rollouts:
+        return "finished"
+    if len(metrics) >= config.max_rollouts:
+        return "budget"
+    return "running"
 
 
 def resolve_defaults(config: LearnerConfig, system: LearningSystem) -> LearnerConfig:
@@ -118,10 +146,31 @@ class _Loop:
         self._act = jax.jit(ctx.policy.__call__)
 
     def run(self) -> LearningResult:
+        metrics: list[dict] = []
+        try:
+            return self._run(metrics)
+        except BaseException:  # Ctrl-C, an error: the summary says so, every record stays
+            if metrics:
+                self._write_summary(metrics, "interrupted")
+            raise
+
+    def _write_summary(self, metrics: list[dict], state: str) -> dict[str, Any]:
+        ctx = self.ctx
+        summary = summarise(ctx.config, ctx.system, metrics, self.n_initial, state)
+        ctx.run.write_summary(summary)
+        return summary
+
+    def _run(self, metrics: list[dict]) -> LearningResult:
         ctx = self.ctx
         records = ctx.run.load_rollouts()
         first = self.learner.first_policy(ctx)
-        metrics = self._sync_metrics(records, first)
+        metrics += self._sync_metrics(records, first)
+        state = run_state(ctx.config, metrics)
+        if state != "running":
+            ctx.reporter.log(
+                f"{ctx.run.path}: nothing to do, {RUN_STATES[state]} ({len(metrics)} real "
+                f"rollouts); raise max_rollouts (--max-rollouts) to continue it"
+            )
         while len(records) < min(self.n_initial, ctx.config.max_rollouts) and not self._done(
             metrics
         ):
@@ -139,19 +188,15 @@ class _Loop:
             records.append(record)
             metrics.append(line)
             self._after_rollout(records, metrics)
-        summary = summarise(ctx.config, ctx.system, metrics, self.n_initial)
-        ctx.run.write_summary(summary)
+        state = run_state(ctx.config, metrics)
+        summary = self._write_summary(metrics, "stopped" if state == "running" else state)
         last = params if records and records[-1].kind != "random" else None
         return LearningResult(ctx.run.path, summary, ctx.policy, last)
 
     def _done(self, metrics: list[dict]) -> bool:
-        config = self.ctx.config
-        if len(metrics) >= config.max_rollouts:
+        if run_state(self.ctx.config, metrics) != "running":
             return True
-        if self.should_stop is not None and self.should_stop():
-            return True
-        first = next((m["rollout"] for m in metrics if m["success"]), None)
-        return first is not None and len(metrics) >= first + 1 + config.confirm_rollouts
+        return self.should_stop is not None and bool(self.should_stop())
 
     def _iteration(self, records, first: FirstPolicy, params):
         ctx, reporter = self.ctx, self.ctx.reporter
@@ -222,7 +267,7 @@ class _Loop:
     def _after_rollout(self, records, metrics) -> None:
         ctx = self.ctx
         ctx.run.append_metrics(metrics[-1])
-        ctx.run.write_summary(summarise(ctx.config, ctx.system, metrics, self.n_initial))
+        self._write_summary(metrics, run_state(ctx.config, metrics))
         if ctx.config.plots:
             from simpilco.learners import plots
 
@@ -241,10 +286,14 @@ class _Loop:
 
 
 def summarise(
-    config: LearnerConfig, system: LearningSystem, metrics: list[dict], n_initial: int
+    config: LearnerConfig,
+    system: LearningSystem,
+    metrics: list[dict],
+    n_initial: int,
+    state: str = "running",
 ) -> dict[str, Any]:
-    """``summary.json``: the run's outcome and where its time went (``n_initial``
-    rollouts precede the first learning iteration)."""
+    """``summary.json``: the run's outcome, its ``state`` (:data:`RUN_STATES`) and where
+    its time went (``n_initial`` rollouts precede the first learning iteration)."""
     first = next((m for m in metrics if m["success"]), None)
     gp = sum(m.get("seconds_gp", 0.0) for m in metrics)
     policy = sum(m.get("seconds_policy", 0.0) for m in metrics)
@@ -269,6 +318,7 @@ def summarise(
         "max_rollouts": config.max_rollouts,
         "horizon": system.horizon,
         "dt": system.dt,
+        "state": state,
     }
 
 

@@ -169,6 +169,10 @@ class RunSummary:
         max_rollouts: the rollout budget.
         horizon: steps per rollout, :math:`H`.
         dt: the time step (s).
+        state: where the run stands: ``"running"``, ``"finished"`` (a success and
+            its confirmations), ``"budget"`` (the rollout budget spent first),
+            ``"stopped"`` (by its caller, between rollouts) or ``"interrupted"``
+            (Ctrl-C or an error); ``None`` in a summary written before 0.2.0.
     """
 
     learner: str
@@ -189,11 +193,16 @@ class RunSummary:
     max_rollouts: int
     horizon: int
     dt: float
+    state: str | None = None
 
     @classmethod
     def from_json(cls, data: Mapping[str, Any]) -> RunSummary:
-        """The summary ``data`` (a parsed JSON object); a missing field is a ``KeyError``."""
-        return cls(**{f.name: data[f.name] for f in dataclasses.fields(cls)})
+        """The summary ``data`` (a parsed JSON object); a missing field is a ``KeyError``
+        (``state``, which 0.1.0 did not write, may be missing)."""
+        fields = [f.name for f in dataclasses.fields(cls)]
+        return cls(
+            **{name: data[name] for name in fields if name != "state"}, state=data.get("state")
+        )
 
     def to_json(self) -> dict[str, Any]:
         """The summary as a JSON object, in the order of the fields."""
