@@ -16,7 +16,15 @@ import numpy as np
 from simpilco.runs import RolloutRecord, RunDirectory
 from simpilco.systems import System
 
-__all__ = ["iteration_figure", "learning_curve", "learning_curves", "plot_run"]
+__all__ = [
+    "draw_learning_curve",
+    "draw_rollout",
+    "iteration_figure",
+    "learning_curve",
+    "learning_curves",
+    "plot_run",
+    "reference_label",
+]
 
 
 def _pyplot():
@@ -28,6 +36,22 @@ def _pyplot():
     return plt
 
 
+def reference_label(learner: str, kind: str) -> str | None:
+    """What ``reference.npz``'s trajectory is on a rollout of kind ``kind``, or ``None``
+    where it has nothing to do with the policy that ran.
+
+    It is the simplified-model rollout of the first (CMA-ES) policy from the
+    mean initial state: for ``difference`` the reference its GP models the
+    real system's difference from, on every rollout; for another learner only
+    the first policy's own prediction by the simplified model.
+    """
+    if learner == "difference":
+        return "reference of the difference model (simplified model, first policy)"
+    if kind == "initial":
+        return "simplified model, this policy (mean start)"
+    return None
+
+
 def iteration_figure(
     run: RunDirectory,
     system: System,
@@ -37,19 +61,40 @@ def iteration_figure(
     path: Path | None = None,
     title: str | None = None,
 ) -> Path:
-    """Write the figure of one real rollout and return its path.
+    """Write the figure of one real rollout (:func:`draw_rollout`) and return its path.
+
+    ``path`` defaults to ``figures/rollout_NNN.png`` of the run.
+    """
+    fig = draw_rollout(run, system, record, coordinates=coordinates, title=title)
+    if path is None:
+        path = run.path / "figures" / f"rollout_{record.index:03d}.png"
+    fig.savefig(path, dpi=90)
+    _pyplot().close(fig)
+    return path
+
+
+def draw_rollout(
+    run: RunDirectory,
+    system: System,
+    record: RolloutRecord,
+    *,
+    coordinates: Sequence[int] | None = None,
+    title: str | None = None,
+):
+    """The figure of one real rollout: each state coordinate against the prediction made
+    for its policy (mean and 2-sigma band), the control, and the per-step cost.
 
     Args:
         run: the run directory.
         system: the run's system.
         record: the rollout.
         coordinates: state coordinates to draw, in this order (default all).
-        path: where to write it (default ``figures/rollout_NNN.png`` of the run).
         title: the figure's title (default system, rollout, kind and outcome).
     """
     plt = _pyplot()
     prediction = run.load_arrays(record.policy_file) if record.kind == "policy" else None
-    reference = run.load_arrays("reference.npz")
+    label = reference_label(run.config.learner, record.kind)
+    reference = run.load_arrays("reference.npz") if label is not None else None
     t = record.times
     coordinates = list(range(system.state_dim)) if coordinates is None else list(coordinates)
     D = len(coordinates)
@@ -76,7 +121,7 @@ def iteration_figure(
                 color="0.4",
                 ls="--",
                 lw=1.0,
-                label="simplified-model reference",
+                label=label,
             )
         ax.set_ylabel(system.state_names[i])
     axes[0].legend(fontsize=7, loc="best")
@@ -90,7 +135,7 @@ def iteration_figure(
             color="0.4",
             ls="--",
             lw=1.0,
-            label="reference",
+            label=label.split(" (")[0],
         )
     ax.set_ylabel(system.control_names[0])
     ax.legend(fontsize=7, loc="best")
@@ -109,33 +154,37 @@ def iteration_figure(
         title = f"{system.name}: rollout {record.index} ({record.kind}) {status}"
     fig.suptitle(title)
     fig.tight_layout()
-    if path is None:
-        path = run.path / "figures" / f"rollout_{record.index:03d}.png"
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return fig
 
 
 def learning_curve(path: Path, metrics: list[dict]) -> Path:
-    """Realised cost of every real rollout and the predicted J before it."""
+    """Write :func:`draw_learning_curve` to ``path`` and return it."""
+    fig = draw_learning_curve(metrics)
+    fig.savefig(path, dpi=90)
+    _pyplot().close(fig)
+    return path
+
+
+def draw_learning_curve(metrics: list[dict]):
+    """Realised cost of every real rollout and the predicted J of its policy, over the
+    rollout's index (0-based, as ``rollouts/rollout_NNN.npz``)."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6, 3.5))
-    idx = [m["rollout"] + 1 for m in metrics]
+    idx = [m["rollout"] for m in metrics]
     ax.plot(idx, [m["realised_cost"] for m in metrics], "o-", label="realised cost (real rollout)")
-    pred = [(m["rollout"] + 1, m["predicted_J"]) for m in metrics if "predicted_J" in m]
+    pred = [(m["rollout"], m["predicted_J"]) for m in metrics if "predicted_J" in m]
     if pred:
         ax.plot(*zip(*pred, strict=True), "s--", label="predicted J")
     for m in metrics:
         if m["success"]:
-            ax.axvline(m["rollout"] + 1, color="C2", alpha=0.3, lw=6)
-    ax.set_xlabel("real rollout")
+            ax.axvline(m["rollout"], color="C2", alpha=0.3, lw=6)
+    ax.set_xlabel("real rollout (rollout_NNN)")
+    ax.xaxis.get_major_locator().set_params(integer=True)
     ax.set_ylabel("sum of per-step cost")
     ax.set_title("learning curve (green: success)")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return fig
 
 
 def learning_curves(path: Path, curves: dict[str, np.ndarray], title: str) -> Path:
