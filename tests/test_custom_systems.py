@@ -17,7 +17,7 @@ from tiny_budgets import CMA_BUDGET_ARGS
 
 from simpilco.cli import main
 from simpilco.errors import ConfigError
-from simpilco.learners import resume
+from simpilco.learners import LearnerConfig, resume
 from simpilco.systems import CostSpec, Rollout, RolloutError, UserSystem, get_system
 from simpilco.systems.user_rollout import checked_rollout
 
@@ -310,3 +310,17 @@ def test_a_factory_file_imports_a_module_beside_it(tmp_path, monkeypatch):
 def test_a_file_without_its_factory_says_how_to_name_it(factory_file):
     with pytest.raises(ConfigError, match=r"FILE\.py:FACTORY.*make_system"):
         get_system(str(factory_file))
+
+
+@pytest.mark.parametrize("learner", ["difference", "residual"])
+def test_without_a_goal_state_the_recorded_search_is_the_plain_one_that_runs(factory_file, learner):
+    """config.json said cma_anchor: true while the plain CMA-ES ran."""
+    from simpilco.learners.loop import resolve_defaults
+
+    config = LearnerConfig.build(learner)
+    assert config.to_dict()["cma_anchor"] is True
+    no_goal = get_system(f"{factory_file}:make_system")
+    assert no_goal.goal_state is None
+    assert resolve_defaults(config, no_goal).to_dict()["cma_anchor"] is False
+    with_goal = get_system("cartpole")
+    assert resolve_defaults(config, with_goal).to_dict()["cma_anchor"] is True

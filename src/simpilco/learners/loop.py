@@ -30,6 +30,7 @@ from simpilco.engine import RBFParams, RBFPolicy, SaturatingCost
 from simpilco.learners.config import LearnerConfig
 from simpilco.learners.context import LearningContext
 from simpilco.learners.model_fit import fit_dynamics_gp
+from simpilco.learners.options import CMAOptions
 from simpilco.learners.policy_search import default_policy_iterations
 from simpilco.learners.progress import Reporter
 from simpilco.learners.recording import (
@@ -74,13 +75,21 @@ def run_state(config: LearnerConfig, metrics: list[dict]) -> str:
 
 
 def resolve_defaults(config: LearnerConfig, system: LearningSystem) -> LearnerConfig:
-    """``config`` with the 0-means-default fields (``n_centres``,
-    ``policy_iterations``) replaced by the values they stand for, so that a
-    run directory records what ran even if the defaults change later."""
+    """``config`` as it will run on ``system``, so that a run directory records what ran
+    even if the defaults change later: the 0-means-default fields (``n_centres``,
+    ``policy_iterations``) replaced by the values they stand for, and a CMA-ES search
+    asked to anchor at the goal made plain on a system without a goal state."""
+    options = config.options
+    searches = {
+        f.name: value.for_system(system.goal_state)
+        for f in dataclasses.fields(options)
+        if isinstance(value := getattr(options, f.name), CMAOptions)
+    }
     return dataclasses.replace(
         config,
         n_centres=config.n_centres or strategy(config.learner).default_centres(system),
         policy_iterations=config.policy_iterations or default_policy_iterations(system),
+        options=dataclasses.replace(options, **searches),
     )
 
 

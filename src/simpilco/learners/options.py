@@ -92,6 +92,11 @@ class CMAOptions:
         low=0,
     )
 
+    def for_system(self, goal_state: object | None) -> CMAOptions:
+        """The search that runs on a system with ``goal_state``: anchored only if asked for
+        and the system has a goal state (else the plain search)."""
+        return dataclasses.replace(self, anchor=self.anchor and goal_state is not None)
+
 
 @record
 class PilcoOptions:
