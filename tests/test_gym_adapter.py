@@ -47,11 +47,49 @@ def test_errors_and_early_end():
         GymRollout("Pendulum-v1", horizon=0)
     with pytest.raises(ConfigError, match="action_scale must be finite and non-zero"):
         GymRollout("Pendulum-v1", horizon=3, action_scale=0.0)
-    run = GymRollout("Pendulum-v1", horizon=5, make_kwargs={"max_episode_steps": 3})
-    states, controls = run(lambda x: np.zeros(1), seed=1)
-    assert states.shape == (4, 3) and controls.shape == (3, 1)  # truncated by the TimeLimit
+    run = GymRollout("Pendulum-v1", horizon=5)
     with pytest.raises(ConfigError, match="needs reset=.*to start at x0"):
         run(lambda x: np.zeros(1), seed=1, x0=np.zeros(3))
+    with pytest.raises(ConfigError, match="on_terminated must be one of absorbing, failure"):
+        GymRollout("Pendulum-v1", horizon=3, on_terminated="goal")
+
+
+def test_a_horizon_past_the_environments_time_limit_is_refused_up_front():
+    """It once ran, was cut short by the TimeLimit and counted as a failed rollout."""
+    run = GymRollout("Pendulum-v1", horizon=5, repeat=2, make_kwargs={"max_episode_steps": 9})
+    with pytest.raises(ConfigError, match=r"horizon x repeat = 5 x 2 = 10 .* 9 steps"):
+        run(lambda x: np.zeros(1), seed=1)
+    with pytest.raises(ConfigError, match="max_episode_steps"):
+        GymRollout(gymnasium.make("Pendulum-v1", max_episode_steps=9), horizon=10)
+    GymRollout(gymnasium.make("Pendulum-v1", max_episode_steps=10), horizon=10)
+
+
+def _climb(state):  # bang-bang on the velocity: reaches MountainCar's goal in about 100 steps
+    return np.array([1.0 if state[1] >= 0 else -1.0])
+
+
+def test_an_episode_that_ends_at_the_goal_holds_its_final_state_when_told_so():
+    """MountainCar terminates on reaching the goal; that rollout was padded with NaN and
+    counted as failed."""
+    run = GymRollout("MountainCarContinuous-v0", horizon=150, on_terminated="absorbing")
+    states, controls = run(_climb, seed=0)
+    assert states.shape == (151, 2) and controls.shape == (150, 1)
+    assert np.all(np.isfinite(states)) and states[-1, 0] >= 0.45
+    end = int(np.argmax(states[:, 0] >= 0.45))
+    assert 0 < end < 150
+    np.testing.assert_array_equal(states[end:], np.repeat(states[end : end + 1], 151 - end, 0))
+    np.testing.assert_array_equal(controls[end:], 0.0)
+
+
+def test_a_termination_not_declared_is_a_failure_with_a_warning_naming_the_option():
+    run = GymRollout("MountainCarContinuous-v0", horizon=150)
+    with pytest.warns(RuntimeWarning, match="on_terminated"):
+        states, controls = run(_climb, seed=0)
+    assert len(states) < 151 and len(controls) == len(states) - 1
+    states, _ = GymRollout("MountainCarContinuous-v0", horizon=150, on_terminated="failure")(
+        _climb, seed=0
+    )
+    assert len(states) < 151
 
 
 def test_pendulum_example_system():

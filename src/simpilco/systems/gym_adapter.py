@@ -19,9 +19,21 @@ that are angles: each is shifted by a multiple of ``2 pi`` to lie within
 observation that gives an angle only through its sine and cosine loses the
 number of turns, which the GP's difference targets need).
 
-An episode that the environment ends early (``terminated`` or
-``truncated``) returns fewer steps, which the learner records as a failed
-rollout. The environment is created on first use from its id (or taken as
+**When the environment ends the episode.** Gymnasium tells a terminal
+state of the task (``terminated``: MountainCar at its goal, CartPole's pole
+fallen) from a cut (``truncated``, the ``TimeLimit``). What a termination
+means is the user's to say, ``on_terminated``:
+
+* ``"absorbing"``: the task is over in a state it stays in (a goal); the
+  final state is held for the rest of the horizon with zero control, and
+  the rollout is judged by the cost and success test as usual;
+* ``"failure"``: the rollout ends there and is recorded as failed (padded
+  with NaN, excluded from GP training);
+* ``None`` (default): as ``"failure"``, with a warning naming the option.
+
+``horizon x repeat`` must fit the environment's own ``TimeLimit``
+(``env.spec.max_episode_steps``); a longer episode is refused up front
+rather than cut short. The environment is created on first use from its id (or taken as
 given) and reused; ``reset(env, seed, x0)`` replaces ``env.reset(seed=seed)``
 where the task's initial state is not Gymnasium's (see
 ``examples/gym_pendulum.py``).
@@ -29,6 +41,7 @@ where the task's initial state is not Gymnasium's (see
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -65,10 +78,15 @@ class GymRollout:
         reset: ``(env, seed, x0) -> obs``; default ``env.reset(seed=seed)``
             (which cannot start at a chosen ``x0``).
         make_kwargs: keyword arguments for ``gymnasium.make`` (id only).
+        on_terminated: what the environment's ``terminated`` means:
+            ``"absorbing"``, ``"failure"`` or ``None`` (module docstring).
 
     Raises:
-        ConfigError: the action space is not a ``Box``, or an argument is out of range.
+        ConfigError: the action space is not a ``Box``, ``horizon x repeat``
+            exceeds the environment's time limit, or an argument is out of range.
     """
+
+    TERMINATIONS = ("absorbing", "failure")
 
     def __init__(
         self,
@@ -81,7 +99,14 @@ class GymRollout:
         unwrap: Sequence[int] = (),
         reset: Callable[[Any, int, np.ndarray | None], Any] | None = None,
         make_kwargs: dict[str, Any] | None = None,
+        on_terminated: str | None = None,
     ):
+        if on_terminated is not None and on_terminated not in self.TERMINATIONS:
+            raise ConfigError(
+                f"on_terminated must be one of {', '.join(self.TERMINATIONS)} (or None), "
+                f"got {on_terminated!r}"
+            )
+        self.on_terminated = on_terminated
         self._env_arg = env
         self._make_kwargs = dict(make_kwargs or {})
         self._env = None if isinstance(env, str) else env
@@ -107,6 +132,15 @@ class GymRollout:
     def _check_space(self, env) -> None:
         from gymnasium.spaces import Box
 
+        spec = getattr(env, "spec", None)
+        limit = getattr(spec, "max_episode_steps", None)
+        if limit is not None and self.horizon * self.repeat > limit:
+            raise ConfigError(
+                f"horizon x repeat = {self.horizon} x {self.repeat} = "
+                f"{self.horizon * self.repeat} environment steps exceed the environment's "
+                f"time limit of {limit} steps: shorten the horizon or raise max_episode_steps "
+                f"(make_kwargs={{'max_episode_steps': ...}})"
+            )
         space = env.action_space
         if not isinstance(space, Box):
             raise ConfigError(
@@ -143,19 +177,31 @@ class GymRollout:
             obs, _ = env.reset(seed=int(seed))
         states = [self.state_of(obs)]
         controls: list[np.ndarray] = []
+        terminated = truncated = False
         for _ in range(self.horizon):
             u = np.asarray(policy(states[-1].copy()), dtype=float).reshape(-1)
             action = np.clip(self.action_scale * u, low, high)
-            ended = False
             for _ in range(self.repeat):
                 obs, _, terminated, truncated, _ = env.step(
                     action.astype(space.dtype).reshape(space.shape)
                 )
                 if terminated or truncated:
-                    ended = True
                     break
             controls.append(action / self.action_scale)
             states.append(unwrap_angles(self.state_of(obs), states[-1], self.unwrap))
-            if ended:
+            if terminated or truncated:
                 break
+        missing = self.horizon - len(controls)
+        if terminated and missing and self.on_terminated == "absorbing":
+            states += [states[-1]] * missing
+            controls += [np.zeros_like(controls[-1])] * missing
+        elif terminated and missing and self.on_terminated is None:
+            warnings.warn(
+                f"the environment terminated the episode after {len(controls)} of "
+                f"{self.horizon} control periods; the rollout counts as failed. If a "
+                f"termination means the task is done, pass on_terminated='absorbing' to "
+                f"GymRollout (on_terminated='failure' silences this warning)",
+                RuntimeWarning,
+                stacklevel=2,
+            )
         return np.array(states), np.array(controls)
