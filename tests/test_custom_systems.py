@@ -324,3 +324,25 @@ def test_without_a_goal_state_the_recorded_search_is_the_plain_one_that_runs(fac
     assert resolve_defaults(config, no_goal).to_dict()["cma_anchor"] is False
     with_goal = get_system("cartpole")
     assert resolve_defaults(config, with_goal).to_dict()["cma_anchor"] is True
+
+
+def test_a_system_names_its_time_unit_for_the_summary_and_the_figures(factory_file, tmp_path):
+    """Summaries and plots said "s" for a period counted in environment steps."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from simpilco.learners.loop import summarise
+    from simpilco.learners.plots import draw_rollout
+    from simpilco.runs import RolloutRecord, RunDirectory
+
+    base = get_system(f"{factory_file}:make_system")
+    system = UserSystem(**{**_fields(), "time_unit": "steps"})
+    assert (base.time_unit, system.time_unit) == ("s", "steps")
+    config = LearnerConfig.build("pilco", system="user")
+    assert summarise(config, system, [], 1)["time_unit"] == "steps"
+    run = RunDirectory.create(tmp_path / "run", config, {"name": "user", "config": {}})
+    H, D = system.horizon, system.state_dim
+    record = RolloutRecord(0, np.zeros((H + 1, D)), np.zeros((H, 1)), np.arange(H + 1.0),
+                           "random", "", False, 0)  # fmt: skip
+    fig = draw_rollout(run, system, record)
+    assert fig.axes[-1].get_xlabel() == "time (steps)"

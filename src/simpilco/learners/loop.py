@@ -328,6 +328,7 @@ def summarise(
         "horizon": system.horizon,
         "dt": system.dt,
         "state": state,
+        "time_unit": system.time_unit,
     }
 
 

@@ -145,7 +145,7 @@ def draw_rollout(
         ax.plot(t, prediction["predicted_costs"], color="C1", label="predicted E[c]")
     ax.set_ylabel("cost")
     ax.set_ylim(-0.05, 1.05)
-    ax.set_xlabel("time (s)")
+    ax.set_xlabel(f"time ({system.time_unit})")
     ax.legend(fontsize=7, loc="best")
     status = (
         "failed" if record.failed else ("success" if system.is_success(record.to_rollout()) else "")

@@ -173,6 +173,8 @@ class RunSummary:
             its confirmations), ``"budget"`` (the rollout budget spent first),
             ``"stopped"`` (by its caller, between rollouts) or ``"interrupted"``
             (Ctrl-C or an error); ``None`` in a summary written before 0.2.0.
+        time_unit: the unit of ``dt`` and of ``interaction_seconds`` (``"s"``
+            unless the system counts time otherwise).
     """
 
     learner: str
@@ -194,14 +196,17 @@ class RunSummary:
     horizon: int
     dt: float
     state: str | None = None
+    time_unit: str = "s"
 
     @classmethod
     def from_json(cls, data: Mapping[str, Any]) -> RunSummary:
         """The summary ``data`` (a parsed JSON object); a missing field is a ``KeyError``
-        (``state``, which 0.1.0 did not write, may be missing)."""
-        fields = [f.name for f in dataclasses.fields(cls)]
+        (``state`` and ``time_unit``, which 0.1.0 did not write, may be missing)."""
+        later = {"state": None, "time_unit": "s"}
+        fields = [f.name for f in dataclasses.fields(cls) if f.name not in later]
         return cls(
-            **{name: data[name] for name in fields if name != "state"}, state=data.get("state")
+            **{name: data[name] for name in fields},
+            **{name: data.get(name, default) for name, default in later.items()},
         )
 
     def to_json(self) -> dict[str, Any]:

@@ -62,6 +62,11 @@ class ComposedSystem:
         return self.task.dt
 
     @property
+    def time_unit(self) -> str:
+        """The unit of ``dt`` and of the times shown (``"s"`` unless the task says otherwise)."""
+        return self.task.time_unit
+
+    @property
     def horizon(self) -> int:
         """Control periods per rollout H."""
         return self.task.horizon

@@ -262,8 +262,11 @@ class UserSystem(ComposedSystem):
         state_limits: (D,) bound on ``|x_i|`` beyond which a rollout counts as
             failed (default: no bound, only non-finite states fail).
         goal_state: (D,) optional equilibrium of the simplified model at the
-            cost's target; lets the ``difference`` learner anchor its initial
-            policy with an LQR there.
+            cost's target; anchors the CMA-ES search of ``difference`` and
+            ``residual`` at an LQR there.
+        time_unit: the unit of ``dt`` and of the times in summaries and plots
+            (default ``"s"``; e.g. ``"steps"`` for a period counted in
+            environment steps).
     """
 
     name: str = REQUIRED
@@ -284,6 +287,7 @@ class UserSystem(ComposedSystem):
     success: SuccessSpec | Callable[[Rollout], bool] = SuccessSpec()
     state_limits: Any = None
     goal_state: Any = None
+    time_unit: str = "s"
     task: Task = field(init=False, repr=False)
     model: SimplifiedModel = field(init=False, repr=False)
     real: CheckedRollout = field(init=False, repr=False)
@@ -300,6 +304,7 @@ class UserSystem(ComposedSystem):
         set_ = self._set
         set_("name", v.text("name", self.name))
         set_("dt", v.real("dt (control period, s)", self.dt, gt=0.0))
+        set_("time_unit", v.text("time_unit", self.time_unit))
         set_("horizon", v.integer("horizon (control periods per rollout)", self.horizon, ge=1))
         set_("u_max", v.real("u_max (control limit)", self.u_max, gt=0.0))
         set_("control_dim", v.integer("control_dim", self.control_dim, ge=1))
@@ -336,6 +341,7 @@ class UserSystem(ComposedSystem):
             success=self.success,
             state_limits=self.state_limits,
             goal_state=self.goal_state,
+            time_unit=self.time_unit,
         )
         set_("task", task)
         set_("real", CheckedRollout(self.rollout, self.name, task))

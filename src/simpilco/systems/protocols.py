@@ -122,6 +122,11 @@ class LearningSystem(Protocol):
         ...
 
     @property
+    def time_unit(self) -> str:
+        """The unit of ``dt`` and of the times shown (``"s"``)."""
+        ...
+
+    @property
     def horizon(self) -> int:
         """Control periods per rollout H."""
         ...

@@ -52,6 +52,8 @@ class Task:
         state_limits: (D,) bound on ``|x_i|`` (``inf``: unbounded).
         goal_state: (D,) equilibrium of the simplified model at the cost's
             target, or ``None`` where it is not known.
+        time_unit: the unit of ``dt`` and of every time shown (``"s"``; a
+            system stepped by an environment may count ``"steps"``).
     """
 
     state_names: tuple[str, ...]
@@ -66,6 +68,7 @@ class Task:
     success: SuccessTest
     state_limits: np.ndarray
     goal_state: np.ndarray | None = None
+    time_unit: str = "s"
 
     def __post_init__(self) -> None:
         D = len(self.state_names)
