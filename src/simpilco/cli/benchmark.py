@@ -82,6 +82,24 @@ def configure_benchmark(p: argparse.ArgumentParser) -> None:
         "(repeatable; see `simpilco learn --help`)",
     )
     p.add_argument(
+        "--ray",
+        dest="ray_address",
+        nargs="?",
+        const="auto",
+        default=None,
+        metavar="ADDRESS",
+        help="run every run as a task on the Ray cluster at ADDRESS (default auto: the one "
+        "`ray start` began on this machine); --out must be on storage every node sees at the "
+        "same path (needs pip install 'simpilco[ray]')",
+    )
+    p.add_argument(
+        "--ray-cpus",
+        type=float,
+        default=None,
+        metavar="N",
+        help="CPUs a run takes on the Ray cluster (default 1)",
+    )
+    p.add_argument(
         "--quick",
         action="store_true",
         help="the quick suite: one seed, tiny budgets, a few minutes",
@@ -111,6 +129,8 @@ def run_benchmark(args: argparse.Namespace) -> int:
         max_rollouts_cartpole=args.max_rollouts_cartpole,
         wall_budget=args.wall_budget,
         learner_options=args.learner_options,
+        ray_address=args.ray_address,
+        ray_cpus=args.ray_cpus,
     )
     if args.report_only:
         return _write_benchmark_report(settings.out)

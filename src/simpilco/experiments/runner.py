@@ -60,9 +60,11 @@ def run_benchmark(
 ) -> list[RunOutcome]:
     """Run every run of ``settings`` not finished yet, then write the report.
 
-    With ``settings.workers == 1`` the runs run one after the other in this
-    process; otherwise in that many ``spawn``-ed worker processes, watched
-    for stalls (:func:`~simpilco.experiments.supervision.kill_stalled`, after
+    With ``settings.ray_address`` the runs are tasks on that Ray cluster
+    (:mod:`~simpilco.experiments.ray_backend`). Else, with
+    ``settings.workers == 1``, they run one after the other in this process;
+    otherwise in that many ``spawn``-ed worker processes, watched for stalls
+    (:func:`~simpilco.experiments.supervision.kill_stalled`, after
     ``stall_seconds``). Returns one :class:`RunOutcome` per run, in the order
     of :meth:`BenchmarkSettings.runs`.
     """
@@ -71,14 +73,32 @@ def run_benchmark(
     specs = settings.runs()
     states = [run_state(spec) for spec in specs]
     todo = [spec for spec, state in zip(specs, states, strict=True) if state != "finished"]
+    at_once = (
+        f"on the Ray cluster at {settings.ray_address}, {settings.ray_cpus:g} CPU(s) each"
+        if settings.ray_address is not None
+        else f"{min(settings.workers, max(1, len(todo)))} at a time"
+    )
     echo(
         f"{settings.command()}\n{len(specs)} runs: {states.count('finished')} finished "
-        f"(skipped), {states.count('partial')} to resume, {states.count('new')} new; "
-        f"{min(settings.workers, max(1, len(todo)))} at a time"
+        f"(skipped), {states.count('partial')} to resume, {states.count('new')} new; {at_once}"
     )
     progress = Progress(len(specs), len(specs) - len(todo), echo)
     outcomes: dict[str, RunOutcome] = {}
-    if settings.workers == 1:
+    if settings.ray_address is not None and todo:
+        from simpilco.experiments.ray_backend import run_on_ray
+
+        run_on_ray(
+            todo,
+            settings.out,
+            settings.ray_address,
+            settings.ray_cpus,
+            outcomes,
+            progress,
+            echo,
+            poll_seconds,
+            stall_seconds,
+        )
+    elif settings.workers == 1:
         for spec in todo:
             echo(f"{progress.stamp()} {spec.label}: {run_state(spec)}, starting")
             outcomes[spec.path] = execute(spec)

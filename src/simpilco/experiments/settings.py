@@ -108,6 +108,8 @@ class BenchmarkSettings:
     max_rollouts_cartpole: int
     wall_budget: float
     learner_options: tuple[tuple[str, Any], ...] = ()
+    ray_address: str | None = None
+    ray_cpus: float = 1.0
 
     @classmethod
     def resolve(
@@ -123,12 +125,17 @@ class BenchmarkSettings:
         max_rollouts_cartpole: int | None = None,
         wall_budget: float | None = None,
         learner_options: Iterable[str] | dict[str, Any] | None = None,
+        ray_address: str | None = None,
+        ray_cpus: float | None = None,
     ) -> BenchmarkSettings:
         """Settings from the suite's defaults and the options given.
 
         ``learner_options`` are :class:`~simpilco.learners.config.LearnerConfig`
         fields given to every run (``NAME=VALUE`` strings, the value read as
-        JSON where it parses, or a dict), on top of the suite's own.
+        JSON where it parses, or a dict), on top of the suite's own. With
+        ``ray_address`` the runs are Ray tasks of ``ray_cpus`` CPUs each on that
+        cluster (:mod:`~simpilco.experiments.ray_backend`) instead of ``workers``
+        local processes.
         """
         spec = get_suite(suite)
         chosen = _chosen_learners(spec, learners)
@@ -136,6 +143,18 @@ class BenchmarkSettings:
         budget = spec.wall_budget if wall_budget is None else wall_budget
         if isinstance(budget, bool) or not isinstance(budget, int | float) or not budget > 0:
             raise ConfigError(f"--wall-budget must be a number of seconds > 0, got {budget!r}")
+        if ray_address is None and ray_cpus is not None:
+            raise ConfigError("--ray-cpus applies to --ray runs only; give --ray ADDRESS too")
+        if ray_address is not None and workers is not None:
+            raise ConfigError(
+                "--workers sets the local process pool; with --ray the cluster runs as many "
+                "runs at once as its CPUs allow (--ray-cpus each)"
+            )
+        cpus = 1.0 if ray_cpus is None else ray_cpus
+        if isinstance(cpus, bool) or not isinstance(cpus, int | float) or not cpus > 0:
+            raise ConfigError(f"--ray-cpus must be a number of CPUs > 0, got {cpus!r}")
+        if ray_address is not None and not str(ray_address).strip():
+            raise ConfigError("--ray must be a Ray cluster address or auto, got ''")
         return cls(
             suite=spec.name,
             learners=chosen,
@@ -161,6 +180,8 @@ class BenchmarkSettings:
             ),
             wall_budget=float(budget),
             learner_options=_learner_options(learner_options),
+            ray_address=None if ray_address is None else str(ray_address).strip(),
+            ray_cpus=float(cpus),
         )
 
     @property
@@ -183,8 +204,11 @@ class BenchmarkSettings:
                 ",".join(self.systems),
                 "--out",
                 str(self.out),
-                "--workers",
-                str(self.workers),
+                *(
+                    ("--workers", str(self.workers))
+                    if self.ray_address is None
+                    else ("--ray", self.ray_address, "--ray-cpus", f"{self.ray_cpus:g}")
+                ),
                 "--max-rollouts-pendulum",
                 str(self.max_rollouts_pendulum),
                 "--max-rollouts-cartpole",

@@ -21,7 +21,7 @@ from simpilco.experiments.settings import RunSpec
 from simpilco.experiments.status import load_status
 from simpilco.experiments.worker import RunOutcome, execute
 
-__all__ = ["POOL_RETRIES", "STALL_SECONDS", "kill_stalled", "run_in_pools"]
+__all__ = ["POOL_RETRIES", "STALL_SECONDS", "kill_stalled", "run_in_pools", "stalled_runs"]
 
 STALL_SECONDS = 1200.0
 """A worker whose run shows no progress event for this long is killed (its run
@@ -30,28 +30,39 @@ resumes in a new pool). Longer than any stage without events measured so far
 inside XLA with every thread waiting on a futex."""
 
 
-def kill_stalled(
-    running: Iterable[RunSpec], session: float, stall_seconds: float, echo: Callable[[str], None]
-) -> list[RunSpec]:
-    """SIGKILL the worker of every run of this session whose heartbeat is older than
-    ``stall_seconds``; returns those runs. Killing breaks the pool, whose runs
-    then resume from disk (:func:`run_in_pools`)."""
-    killed = []
+def stalled_runs(
+    running: Iterable[RunSpec], session: float, stall_seconds: float
+) -> list[tuple[RunSpec, dict, float]]:
+    """``(run, its status, seconds since its heartbeat)`` of every run of this session
+    (started at ``session``) whose heartbeat is older than ``stall_seconds``."""
     now = time.time()
+    late = []
     for spec in running:
         status = load_status(spec)
         if status.get("state") != "running" or status.get("session_started", 0) < session:
             continue
-        beat = status.get("heartbeat", now)
+        silent = now - status.get("heartbeat", now)
+        if silent > stall_seconds:
+            late.append((spec, status, silent))
+    return late
+
+
+def kill_stalled(
+    running: Iterable[RunSpec], session: float, stall_seconds: float, echo: Callable[[str], None]
+) -> list[RunSpec]:
+    """SIGKILL the worker of every run of :func:`stalled_runs`; returns those runs.
+    Killing breaks the pool, whose runs then resume from disk (:func:`run_in_pools`)."""
+    killed = []
+    for spec, status, silent in stalled_runs(running, session, stall_seconds):
         pid = status.get("pid")
-        if now - beat <= stall_seconds or not isinstance(pid, int) or pid == os.getpid():
+        if not isinstance(pid, int) or pid == os.getpid():
             continue
         try:
             os.kill(pid, signal.SIGKILL)
         except ProcessLookupError:
             continue
         echo(
-            f"{spec.label}: no progress for {now - beat:.0f} s (limit {stall_seconds:.0f} s); "
+            f"{spec.label}: no progress for {silent:.0f} s (limit {stall_seconds:.0f} s); "
             f"killed its worker (pid {pid}), it resumes from its run directory"
         )
         killed.append(spec)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import socket
 import time
 import traceback
 from dataclasses import dataclass
@@ -131,6 +132,7 @@ def execute(spec: RunSpec) -> RunOutcome:
                 "max_rollouts": spec.max_rollouts,
                 "message": message,
                 "pid": os.getpid(),
+                "host": socket.gethostname(),
                 "session_started": session,
                 "heartbeat": last_beat[0],
                 "updated": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
