@@ -1,6 +1,6 @@
 """Saturating cost on the tip position and its expectation under a Gaussian state.
 
-The cost of a state is (DESIGN.md; PILCO's ``lossSat.m``; thesis eq. 4.1)
+The cost of a state is (PILCO's ``lossSat.m``, Deisenroth & Rasmussen 2011; thesis eq. 4.1)
 
 .. math::  c(x) = 1 - \\exp\\big(-\\|d(x) - d^*\\|^2 / (2 w^2)\\big),
 

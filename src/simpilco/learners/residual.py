@@ -2,7 +2,7 @@
 
 The dynamics model is ``x_{t+1} = f(x_t, u_t) + g(x_t, u_t)`` with ``f`` the
 system's :meth:`~simpilco.systems.System.simplified_step` and ``g`` the GP,
-trained on every real transition (DESIGN.md, learner 3):
+trained on every real transition (README, "Learners"):
 
 .. math::  \\text{inputs } \\phi(x_t, u_t) = \\text{dynamics\\_features}(x_t, u_t),
            \\qquad \\text{targets } r_t = x_{t+1} - f(x_t, u_t).
