@@ -11,6 +11,7 @@ ties the two modules together). A module importing a package's name
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import simpilco
@@ -173,3 +174,35 @@ def test_no_class_over_the_longest_class():
 if __name__ == "__main__":
     for name, lines in over_long_modules() + over_long_classes():
         print(f"{name}: {lines} lines")
+
+
+ROOT = Path(__file__).resolve().parents[1]
+_TEXT = (".py", ".md", ".toml", ".txt", ".cfg", ".json", ".yaml", ".yml", "")
+_STAGES = re.compile("sess" + r"ion[ -]?[0-9]+|iss" + r"ue [0-9]+", re.IGNORECASE)
+
+
+def _project_text_files() -> list[Path]:
+    skip = {".git", ".venv", "runs", "bench", "__pycache__", ".pytest_cache", ".ruff_cache"}
+    return [
+        p
+        for p in ROOT.rglob("*")
+        if p.is_file()
+        and p.suffix in _TEXT
+        and not skip & set(p.relative_to(ROOT).parts)
+        and not p.name.endswith(".egg-info")
+    ]
+
+
+def test_the_project_speaks_of_versions_and_dates_not_of_stages_or_outside_files():
+    files = _project_text_files()
+    assert ROOT / "README.md" in files and Path(__file__) in files
+    found = []
+    for path in files:
+        try:
+            text = path.read_text()
+        except UnicodeDecodeError:
+            continue
+        for number, line in enumerate(text.splitlines(), start=1):
+            if _STAGES.search(line) or "DESIGN" + ".md" in line:
+                found.append(f"{path.relative_to(ROOT)}:{number}: {line.strip()}")
+    assert found == []

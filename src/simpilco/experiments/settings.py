@@ -143,18 +143,7 @@ class BenchmarkSettings:
         budget = spec.wall_budget if wall_budget is None else wall_budget
         if isinstance(budget, bool) or not isinstance(budget, int | float) or not budget > 0:
             raise ConfigError(f"--wall-budget must be a number of seconds > 0, got {budget!r}")
-        if ray_address is None and ray_cpus is not None:
-            raise ConfigError("--ray-cpus applies to --ray runs only; give --ray ADDRESS too")
-        if ray_address is not None and workers is not None:
-            raise ConfigError(
-                "--workers sets the local process pool; with --ray the cluster runs as many "
-                "runs at once as its CPUs allow (--ray-cpus each)"
-            )
-        cpus = 1.0 if ray_cpus is None else ray_cpus
-        if isinstance(cpus, bool) or not isinstance(cpus, int | float) or not cpus > 0:
-            raise ConfigError(f"--ray-cpus must be a number of CPUs > 0, got {cpus!r}")
-        if ray_address is not None and not str(ray_address).strip():
-            raise ConfigError("--ray must be a Ray cluster address or auto, got ''")
+        ray_address, cpus = _ray_options(ray_address, ray_cpus, workers)
         return cls(
             suite=spec.name,
             learners=chosen,
@@ -180,8 +169,8 @@ class BenchmarkSettings:
             ),
             wall_budget=float(budget),
             learner_options=_learner_options(learner_options),
-            ray_address=None if ray_address is None else str(ray_address).strip(),
-            ray_cpus=float(cpus),
+            ray_address=ray_address,
+            ray_cpus=cpus,
         )
 
     @property
@@ -191,37 +180,7 @@ class BenchmarkSettings:
 
     def command(self) -> str:
         """The full command line that reproduces these settings, every option explicit."""
-        return "simpilco " + shlex.join(
-            [
-                "benchmark",
-                "--suite",
-                self.suite,
-                "--learners",
-                ",".join(self.learners),
-                "--seeds",
-                str(self.seeds),
-                "--systems",
-                ",".join(self.systems),
-                "--out",
-                str(self.out),
-                *(
-                    ("--workers", str(self.workers))
-                    if self.ray_address is None
-                    else ("--ray", self.ray_address, "--ray-cpus", f"{self.ray_cpus:g}")
-                ),
-                "--max-rollouts-pendulum",
-                str(self.max_rollouts_pendulum),
-                "--max-rollouts-cartpole",
-                str(self.max_rollouts_cartpole),
-                "--wall-budget",
-                f"{self.wall_budget:g}",
-                *(
-                    arg
-                    for name, value in self.learner_options
-                    for arg in ("--learner-option", f"{name}={json.dumps(value)}")
-                ),
-            ]
-        )
+        return "simpilco " + shlex.join(_command_words(self))
 
     def runs(self) -> list[RunSpec]:
         """Every run, configuration by configuration, learner by learner, seed by seed."""
@@ -258,6 +217,58 @@ class BenchmarkSettings:
         data["out"] = str(self.out)
         data["learner_options"] = dict(self.learner_options)
         return data
+
+
+def _command_words(settings: BenchmarkSettings) -> list[str]:
+    """The words of :meth:`BenchmarkSettings.command`."""
+    return [
+        "benchmark",
+        "--suite",
+        settings.suite,
+        "--learners",
+        ",".join(settings.learners),
+        "--seeds",
+        str(settings.seeds),
+        "--systems",
+        ",".join(settings.systems),
+        "--out",
+        str(settings.out),
+        *(
+            ("--workers", str(settings.workers))
+            if settings.ray_address is None
+            else ("--ray", settings.ray_address, "--ray-cpus", f"{settings.ray_cpus:g}")
+        ),
+        "--max-rollouts-pendulum",
+        str(settings.max_rollouts_pendulum),
+        "--max-rollouts-cartpole",
+        str(settings.max_rollouts_cartpole),
+        "--wall-budget",
+        f"{settings.wall_budget:g}",
+        *(
+            arg
+            for name, value in settings.learner_options
+            for arg in ("--learner-option", f"{name}={json.dumps(value)}")
+        ),
+    ]
+
+
+def _ray_options(
+    address: str | None, cpus: float | None, workers: int | None
+) -> tuple[str | None, float]:
+    """The checked ``--ray`` address and ``--ray-cpus`` (ConfigErrors name the option)."""
+    if address is None and cpus is not None:
+        raise ConfigError("--ray-cpus applies to --ray runs only; give --ray ADDRESS too")
+    if address is not None and workers is not None:
+        raise ConfigError(
+            "--workers sets the local process pool; with --ray the cluster runs as many "
+            "runs at once as its CPUs allow (--ray-cpus each)"
+        )
+    cpus = 1.0 if cpus is None else cpus
+    if isinstance(cpus, bool) or not isinstance(cpus, int | float) or not cpus > 0:
+        raise ConfigError(f"--ray-cpus must be a number of CPUs > 0, got {cpus!r}")
+    if address is not None and not str(address).strip():
+        raise ConfigError("--ray must be a Ray cluster address or auto, got ''")
+    return (None if address is None else str(address).strip()), float(cpus)
 
 
 _FIXED_BY_THE_RUNNER = ("learner", "system", "seed", "max_rollouts", "system_overrides", "plots")
