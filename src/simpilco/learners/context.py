@@ -9,14 +9,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import cached_property
 
 import jax.numpy as jnp
 import numpy as np
-from jax.flatten_util import ravel_pytree
 
 from simpilco.engine import RBFParams, RBFPolicy, SaturatingCost
 from simpilco.learners.config import LearnerConfig
+from simpilco.learners.initial_policy import unravel_flat
 from simpilco.learners.progress import Reporter
 from simpilco.runs import RunDirectory
 from simpilco.systems import LearningSystem
@@ -69,15 +68,10 @@ class LearningContext:
         """State coordinates that are angles."""
         return tuple(self.system.angle_indices)
 
-    @cached_property
-    def _unravel(self) -> Callable:
-        system = self.system
-        return ravel_pytree(self.policy.init_params(0, system.init_mean, system.init_cov))[1]
-
     def params_from_vector(self, flat) -> RBFParams:
         """The policy's parameters from a flat vector (the ``ravel_pytree`` layout that
         CMA-ES searches and ``reference.npz`` stores)."""
-        return self._unravel(jnp.asarray(flat))
+        return unravel_flat(self.policy)(jnp.asarray(flat))
 
     def seed(self, index: int, purpose: str) -> int:
         """:func:`derived_seed` of this run's seed."""
