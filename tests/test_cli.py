@@ -355,6 +355,6 @@ def test_benchmark_learner_options_are_checked_against_the_learn_options(tmp_pat
     out = tmp_path / "b"
     assert cli.main(["benchmark", "--out", str(out), "--learner-option", "nope=1"]) == 2
     err = capsys.readouterr().err
-    assert "--learner-option 'nope' is not a learner option; choose from" in err
+    assert "--learner-option 'nope' is not a learner option the benchmark can set; choose" in err
     assert "cma_sigma" in err and "n_centres" in err
     assert not out.exists()
