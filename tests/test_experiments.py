@@ -48,6 +48,7 @@ def fake_run(
     rollouts: int,
     max_rollouts: int,
     seconds: float = 10.0,
+    coverage: float | None = None,
     **options,
 ) -> None:
     """A run directory as a real run leaves it, with made-up rollouts, predictions and metrics;
@@ -102,6 +103,8 @@ def fake_run(
             "seconds_policy": seconds / 4,
             "seconds_other": seconds / 4,
         }
+        if coverage is not None and kind == "policy":
+            line["coverage_2sigma"] = coverage
         run.append_metrics(line)
         metrics.append(line)
     n_initial = strategy(learner).initial_rollouts(config)
@@ -714,3 +717,23 @@ def test_execute_records_heartbeats_while_the_learner_reports_progress(tmp_path,
     outcome = worker_module.execute(spec)
     assert outcome.state == "error" and "stop here" in outcome.message
     assert beats[0] == beats[1] < beats[2] <= time.time()
+
+
+def test_the_report_gives_each_learners_share_of_real_states_in_the_predicted_band(tmp_path):
+    from simpilco.experiments.collect import collect
+    from simpilco.experiments.markdown import detail_table
+
+    out = tmp_path / "b"
+    k100 = "pendulum-spring/k100"
+    for seed, share in enumerate([0.5, 0.9]):
+        fake_run(run_path(out, "pilco", k100, seed), "pilco", k100, seed, to_success=3,
+                 rollouts=3, max_rollouts=15, coverage=share)  # fmt: skip
+    fake_run(run_path(out, "difference", k100, 0), "difference", k100, 0, to_success=1,
+             rollouts=1, max_rollouts=15)  # fmt: skip
+    runs = collect(out)
+    table = detail_table({learner: [r for r in runs if r.learner == learner]
+                          for learner in ("pilco", "difference")})  # fmt: skip
+    pilco_row = next(line for line in table if line.startswith("| `pilco`"))
+    difference_row = next(line for line in table if line.startswith("| `difference`"))
+    assert pilco_row.endswith("| 70 % [60 %, 80 %] |")
+    assert difference_row.endswith("| not recorded |")

@@ -84,6 +84,13 @@ def test_difference_run_writes_every_record(tmp_path):
         assert lines[1]["kind"] == "policy"
         assert {"predicted_J", "lbfgs_iterations", "gp", "n_train"} <= set(lines[1])
         assert (out / "policies" / "policy_001.npz").is_file()
+        with (
+            np.load(out / "policies" / "policy_001.npz") as p,
+            np.load(out / "rollouts" / "rollout_001.npz") as r,
+        ):
+            sd = np.sqrt(np.diagonal(p["predicted_covs"], axis1=1, axis2=2))
+            inside = np.abs(r["states"] - p["predicted_means"]) <= 2 * sd
+        assert lines[1]["coverage_2sigma"] == pytest.approx(inside[1:].mean())
     assert (out / "figures" / "learning_curve.png").is_file()
     assert (out / "figures" / "rollout_000.png").is_file()
 

@@ -145,3 +145,23 @@ def test_every_line_a_learning_run_writes_round_trips(tmp_path):
     assert record.metrics[1].predicted_cost is not None
     summary_text = (Path(result.run_dir) / "summary.json").read_text()
     assert to_json(record.summary.to_json()) == summary_text
+
+
+def test_band_coverage_is_the_share_of_states_inside_the_predicted_band_by_monte_carlo():
+    from simpilco.learners.recording import band_coverage
+
+    rng = np.random.default_rng(0)
+    H, D = 400, 3
+    means = rng.standard_normal((H + 1, D))
+    scales = rng.uniform(0.1, 2.0, (H + 1, D))
+    covs = np.stack([np.diag(s**2) for s in scales])
+    states = means + scales * rng.standard_normal((H + 1, D))
+    # the 2-sigma mass of a Gaussian, 0.9545; 1200 samples: standard error about 0.006
+    assert band_coverage(states, means, covs) == pytest.approx(0.9545, abs=0.02)
+    assert band_coverage(states, means, covs / 100) < 0.3  # an overconfident prediction
+    assert band_coverage(means, means, covs) == 1.0
+    padded = states.copy()
+    padded[200:] = np.nan  # a failed rollout: only the finite states count
+    full = band_coverage(states[:200], means[:200], covs[:200])
+    assert band_coverage(padded, means, covs) == pytest.approx(full)
+    assert band_coverage(np.full_like(states, np.nan), means, covs) is None

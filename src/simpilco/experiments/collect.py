@@ -85,6 +85,13 @@ class RunData:
         n = self.summary.rollouts_to_success
         return math.inf if n is None else float(n)
 
+    def coverage(self) -> float | None:
+        """Mean over its policy rollouts of the share of real states inside the predicted
+        2-sigma band (``coverage_2sigma``; ``None`` where no line records it)."""
+        values = [m.details.get("coverage_2sigma") for m in self.metrics]
+        values = [v for v in values if v is not None]
+        return sum(values) / len(values) if values else None
+
     def iterations(self) -> float:
         """Learning iterations to the first success; ``inf`` without one."""
         n = self.summary.learning_iterations

@@ -67,8 +67,8 @@ def detail_table(by_learner: dict[str, list[RunData]]) -> list[str]:
     lines = [
         "| learner | runs | success within budget | real rollouts to success | "
         "real interaction (s) | wall (s) | GP training (s) | policy optimisation (s) | "
-        "other (s) |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "other (s) | real states in the 2σ band |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for learner, runs in by_learner.items():
         if not runs:
@@ -85,14 +85,18 @@ def detail_table(by_learner: dict[str, list[RunData]]) -> list[str]:
                 [s.other_seconds for s in summaries],
             )
         )
+        covered = [c for c in (r.coverage() for r in runs) if c is not None]
+        coverage = median_iqr([100 * c for c in covered], " %") if covered else "not recorded"
         lines.append(
             f"| `{learner}` | {len(runs)} | {successes}/{len(runs)} "
             f"({100 * successes / len(runs):.0f} %) | "
-            f"{median_iqr([r.to_success() for r in runs])} | {seconds} |"
+            f"{median_iqr([r.to_success() for r in runs])} | {seconds} | {coverage} |"
         )
     lines += [
         "",
-        "Median [interquartile range] over seeds; rollout budget "
+        "Median [interquartile range] over seeds; the 2σ band column is each run's share of "
+        "real states inside the predicted mean ± 2σ over its policy rollouts (a calibrated "
+        "prediction: about 95 %). Rollout budget "
         + ", ".join(f"`{k}` {_budget(v)}" for k, v in by_learner.items() if v)
         + " real rollouts (initial ones included).",
     ]

@@ -34,6 +34,7 @@ from simpilco.learners.options import CMAOptions
 from simpilco.learners.policy_search import default_policy_iterations
 from simpilco.learners.progress import Reporter
 from simpilco.learners.recording import (
+    band_coverage,
     last_gp_optimum,
     latest_policy_params,
     metrics_line,
@@ -242,6 +243,7 @@ class _Loop:
         record = self._rollout(index, "policy", best.params, policy_file)
         extra = {
             "predicted_J": best.J,
+            "coverage_2sigma": band_coverage(record.states, prediction.means, prediction.covs),
             "lbfgs_iterations": best.iterations,
             "lbfgs_restarts": best.restarts,
             "lbfgs_message": best.message,

@@ -19,7 +19,13 @@ from simpilco.engine import GPHyperparameters, RBFParams
 from simpilco.learners.context import LearningContext
 from simpilco.runs import RolloutRecord, RunDirectory
 
-__all__ = ["last_gp_optimum", "latest_policy_params", "metrics_line", "record_real_rollout"]
+__all__ = [
+    "band_coverage",
+    "last_gp_optimum",
+    "latest_policy_params",
+    "metrics_line",
+    "record_real_rollout",
+]
 
 
 def record_real_rollout(
@@ -102,6 +108,27 @@ def metrics_line(
     line.setdefault("seconds_policy", 0.0)
     line["seconds_other"] = max(0.0, other_seconds)
     return line
+
+
+def band_coverage(states, means, covs, width: float = 2.0) -> float | None:
+    """Share of the real states inside the predicted ``width``-sigma band, over the steps
+    ``t = 1..H`` and the state coordinates ``i``:
+
+    .. math::  \frac{1}{H D} \\sum_{t=1}^{H} \\sum_{i=1}^{D}
+               \\mathbf{1}\big[|x_{t,i} - m_{t,i}| \\le w \\sqrt{S_{t,ii}}\big].
+
+    A calibrated Gaussian prediction puts about 95.4 % of the states inside the
+    2-sigma band; an overconfident one fewer. Non-finite states (a failed rollout's
+    padding) are left out; ``None`` when none is left.
+    """
+    x = np.asarray(states, dtype=float)[1:]
+    m = np.asarray(means, dtype=float)[1 : len(x) + 1]
+    std = np.sqrt(np.maximum(np.diagonal(np.asarray(covs, dtype=float), axis1=-2, axis2=-1), 0))
+    seen = np.isfinite(x)
+    if not seen.any():
+        return None
+    inside = np.abs(x - m) <= width * std[1 : len(x) + 1]
+    return float(inside[seen].mean())
 
 
 def last_gp_optimum(run: RunDirectory, records: list[RolloutRecord]) -> GPHyperparameters | None:
