@@ -387,7 +387,7 @@ def test_progress_shows_each_change_of_a_running_run_and_ignores_stale_records(t
     assert lines == []  # left "running" by an earlier, killed session
     status_module.write_json(spec.status_path, {**status, "session_started": progress.session})
     progress.poll([spec])
-    assert lines[-1].endswith("pilco pendulum-spring/k100 seed 0: started")
+    assert lines[-1].endswith("pilco pendulum-spring/k100 seed 0: started: random controls")
     fake_run(Path(spec.path), "pilco", spec.system, 0, to_success=None, rollouts=1, max_rollouts=3)
     progress.poll([spec])
     progress.poll([spec])

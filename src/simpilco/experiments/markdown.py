@@ -18,6 +18,7 @@ from simpilco.experiments.statistics import format_number, median_iqr
 from simpilco.experiments.suite import SUITES, THESIS
 from simpilco.experiments.targets import Target, check_targets
 from simpilco.learners.config import LEARNERS
+from simpilco.learners.strategies import strategy
 
 __all__ = [
     "detail_table",
@@ -42,7 +43,10 @@ def thesis_table(system: str, by_learner: dict[str, list[RunData]]) -> list[str]
         "| | Number of iterations | Total used time |",
         "| --- | ---: | ---: |",
     ]
-    for learner in sorted(LEARNERS, key=lambda name: name != "difference"):
+    thesis_order = list(_THESIS_NAMES)  # the thesis' method first, then PILCO, then ours
+    for learner in sorted(
+        LEARNERS, key=lambda n: thesis_order.index(n) if n in thesis_order else 9
+    ):
         if table is not None and learner in table.rows:
             row = table.rows[learner]
             lines.append(
@@ -229,7 +233,7 @@ def representative_section(
     else:
         policy = {"initial": "the CMA-ES policy found on the simplified model"}.get(kind, kind)
         shown = f"real rollout of {policy} (no GP prediction before it)"
-    if learner == "difference":
+    if strategy(learner).models_the_reference:
         shown += "; dashed: the simplified-model reference"
     return [
         f"Representative `{learner}` run (seed {seed}, the median of rollouts to success), "

@@ -9,6 +9,7 @@ from collections.abc import Callable, Iterable
 from simpilco.experiments.settings import RunSpec
 from simpilco.experiments.status import load_status
 from simpilco.experiments.worker import RunOutcome
+from simpilco.learners.strategies import strategy
 from simpilco.runs import RunDirectoryError, read_run
 
 __all__ = ["Progress", "describe"]
@@ -37,7 +38,7 @@ def _observe(spec: RunSpec) -> str:
     except RunDirectoryError:
         lines = ()
     if not lines:
-        return "started" if spec.learner == "pilco" else "CMA-ES on the simplified model"
+        return f"started: {strategy(spec.learner).first_stage}"
     last = lines[-1]
     return (
         f"{len(lines)}/{spec.max_rollouts} rollouts, last realised cost "

@@ -18,6 +18,7 @@ from simpilco.learners.options import (
     LEARNERS,
     Options,
     OptionSpec,
+    PilcoOptions,
     check_range,
     flat_options,
     option_field,
@@ -93,7 +94,9 @@ class LearnerConfig:
                 f"{LEARNER_OPTIONS[self.learner].__name__}, got {type(self.options).__name__}"
             )
         check_range(self)
-        if self.learner == "pilco" and self.options.initial_rollouts >= self.max_rollouts:
+        if isinstance(self.options, PilcoOptions) and (
+            self.options.initial_rollouts >= self.max_rollouts
+        ):
             raise ConfigError(
                 f"max_rollouts must be > initial_rollouts ({self.options.initial_rollouts}) "
                 f"for pilco, got {self.max_rollouts}"

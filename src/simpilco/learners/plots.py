@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from simpilco.learners.strategies import strategy
 from simpilco.runs import RolloutRecord, RunDirectory
 from simpilco.systems import System
 
@@ -45,7 +46,7 @@ def reference_label(learner: str, kind: str) -> str | None:
     real system's difference from, on every rollout; for another learner only
     the first policy's own prediction by the simplified model.
     """
-    if learner == "difference":
+    if strategy(learner).models_the_reference:
         return "reference of the difference model (simplified model, first policy)"
     if kind == "initial":
         return "simplified model, this policy (mean start)"

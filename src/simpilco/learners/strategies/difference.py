@@ -29,6 +29,8 @@ class Difference:
     """The thesis method: CMA-ES start, a GP on the difference from its reference."""
 
     name = "difference"
+    first_stage = "CMA-ES on the simplified model"
+    models_the_reference = True
 
     def initial_rollouts(self, config: LearnerConfig) -> int:
         return 1

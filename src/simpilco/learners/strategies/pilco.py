@@ -21,6 +21,8 @@ class Pilco:
     """Standard PILCO: random first rollouts, a GP on the real state, L-BFGS."""
 
     name = "pilco"
+    first_stage = "random controls"
+    models_the_reference = False
 
     def initial_rollouts(self, config: LearnerConfig) -> int:
         return config.options.initial_rollouts

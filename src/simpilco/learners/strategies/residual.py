@@ -31,6 +31,8 @@ class Residual:
     """The residual model: CMA-ES start, a fitted force, a GP on what it leaves, replanning."""
 
     name = "residual"
+    first_stage = "CMA-ES on the simplified model"
+    models_the_reference = False
 
     def initial_rollouts(self, config: LearnerConfig) -> int:
         return 1
