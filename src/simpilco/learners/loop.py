@@ -172,7 +172,7 @@ class _Loop:
 
     def _run(self, metrics: list[dict]) -> LearningResult:
         ctx = self.ctx
-        records = ctx.run.load_rollouts()
+        records = ctx.run.load_checked_rollouts()
         first = self.learner.first_policy(ctx)
         metrics += self._sync_metrics(records, first)
         state = run_state(ctx.config, metrics)

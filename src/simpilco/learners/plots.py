@@ -226,11 +226,7 @@ def plot_run(run: RunDirectory, system: System) -> list[Path]:
     stops the redraw with a :class:`~simpilco.runs.RunDirectoryError` and
     leaves the figures as they were.
     """
-    records = run.load_rollouts()
-    run.load_arrays("reference.npz")
-    for record in records:
-        if record.kind == "policy":
-            run.load_arrays(record.policy_file)
+    records = run.load_checked_rollouts()
     paths = [iteration_figure(run, system, r) for r in records]
     metrics = run.load_metrics()
     if metrics:

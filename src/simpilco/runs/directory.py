@@ -112,6 +112,17 @@ class RunDirectory(Generic[ConfigT]):
         """All recorded rollouts, in order; a gap or a corrupt file is an error."""
         return read_rollouts(self.path)
 
+    def load_checked_rollouts(self) -> list[RolloutRecord]:
+        """:meth:`load_rollouts`, after reading ``reference.npz`` and every policy file the
+        rollouts name: a damaged file is a :class:`RunDirectoryError` before anything
+        that reads the run (``resume``, ``plot``) writes to it."""
+        records = self.load_rollouts()
+        self.load_arrays("reference.npz")
+        for record in records:
+            if record.policy_file:
+                self.load_arrays(record.policy_file)
+        return records
+
     # ---- policies and reference ----------------------------------------------------
     def save_arrays(self, relative: str, arrays: dict[str, Any]) -> Path:
         """Write a ``.npz`` of named arrays under the run directory (atomically)."""
