@@ -68,7 +68,7 @@ def test_a_suite_runs_on_ray_and_a_killed_worker_is_completed_by_the_retry(tmp_p
     indices = [m.rollout for m in run.metrics]
     assert indices == list(range(len(indices))) and run.summary.state in ("finished", "budget")
     assert any("Ray cluster" in line for line in lines)
-    assert (tmp_path / "bench" / "report.md").exists()
+    assert "Runs as Ray tasks of 1 CPU(s) each" in (tmp_path / "bench" / "report.md").read_text()
     assert "--ray auto --ray-cpus 1" in settings.command()
 
 

@@ -186,9 +186,16 @@ def header(settings: dict[str, Any] | None, runs: list[RunData], planned: int | 
         def values(key: str, unit: str = "") -> str:
             return _in_turn(settings, invocations, key, unit)
 
+        at_once = (
+            f"Runs as Ray tasks of {settings['ray_cpus']:g} CPU(s) each on the cluster at "
+            f"{settings['ray_address']} (a run's wall time was measured with as many runs "
+            "sharing its node as the node's CPUs allow)."
+            if settings.get("ray_address")
+            else f"Runs at once: {values('workers')} (a run's wall time was measured with that "
+            "many runs sharing the machine)."
+        )
         lines += [
-            f"Runs at once: {values('workers')} (a run's wall time was measured with that many "
-            "runs sharing the machine). Per-run budgets: "
+            f"{at_once} Per-run budgets: "
             f"{values('max_rollouts_pendulum')} real rollouts for pendulums, "
             f"{values('max_rollouts_cartpole')} for cart-poles, "
             f"{values('wall_budget', ' s')} of wall-clock time.",
