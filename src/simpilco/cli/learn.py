@@ -55,7 +55,7 @@ def _print_result(result: LearningResult) -> None:
     )
     print(f"{s['learner']} on {s['system']} (seed {s['seed']}): {outcome}")
     print(
-        f"  real interaction {s['interaction_seconds']:.1f} {s.get('time_unit', 's')}; "
+        f"  real interaction {s['interaction_seconds']:.1f} {s['time_unit']}; "
         f"wall {s['wall_seconds']:.1f} s "
         f"(GP {s['gp_seconds']:.1f} s, policy {s['policy_seconds']:.1f} s, "
         f"other {s['other_seconds']:.1f} s)"

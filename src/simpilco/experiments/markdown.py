@@ -43,10 +43,8 @@ def thesis_table(system: str, by_learner: dict[str, list[RunData]]) -> list[str]
         "| | Number of iterations | Total used time |",
         "| --- | ---: | ---: |",
     ]
-    thesis_order = list(_THESIS_NAMES)  # the thesis' method first, then PILCO, then ours
-    for learner in sorted(
-        LEARNERS, key=lambda n: thesis_order.index(n) if n in thesis_order else 9
-    ):
+    rank = {name: i for i, name in enumerate(_THESIS_NAMES)}  # the thesis' method, PILCO, ours
+    for learner in sorted(LEARNERS, key=lambda name: rank.get(name, len(rank))):
         if table is not None and learner in table.rows:
             row = table.rows[learner]
             lines.append(
