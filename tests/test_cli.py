@@ -186,11 +186,12 @@ def _loaded_by(argv):
     return set(result["at_import"]), set(result["after"])
 
 
-_LIGHT = [["--help"], ["--version"]] + [
-    [name, "--help"] for name in ("systems", "resume", "plot", "export", "benchmark-report")
-]
+_LIGHT = (
+    [["--help"], ["--version"]]
+    + [[name, "--help"] for name in ("systems", "resume", "plot", "export", "benchmark-report")]
+    + [["simulate", "--help"]]
+)
 _HEAVY_PACKAGE = {
-    "simulate": "simpilco.systems (for its policy names) loads jax",
     "benchmark": "simpilco.experiments (for its suite names) loads jax, matplotlib and rich",
 }
 
@@ -213,6 +214,12 @@ def test_help_loads_nothing_heavy_beyond_the_package_root(argv):
 def test_help_does_not_import_jax(argv):
     _, after = _loaded_by(argv)
     assert after == set()
+
+
+def test_the_systems_table_loads_no_jax():
+    """``simpilco systems`` reads the configurations alone; only its table needs rich."""
+    _, after = _loaded_by(["systems"])
+    assert after == {"rich"}
 
 
 # ---- learner flags generated from option specifications ----------------------------

@@ -10,7 +10,8 @@ from gymnasium.utils.env_checker import check_env
 import simpilco.systems  # noqa: F401  (registers the ids)
 from simpilco.errors import ConfigError
 from simpilco.systems import get_system
-from simpilco.systems.gym_envs import ENV_IDS, CartPoleBandEnv, PendulumSpringEnv, register_envs
+from simpilco.systems.gym_envs import CartPoleBandEnv, PendulumSpringEnv
+from simpilco.systems.gym_ids import ENV_IDS, register_envs
 
 # check_env recommends a [-1, 1] action box; ours is [-u_max, u_max] on purpose.
 ALLOWED = "symmetric and normalized space"

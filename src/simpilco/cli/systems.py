@@ -31,16 +31,14 @@ def run_systems(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from simpilco.systems import get_system, system_names
-    from simpilco.systems.registry import ALIASES, DESCRIPTIONS
+    from simpilco.systems.registry import ALIASES, DESCRIPTIONS, MODEL_ERRORS, NAMED
 
     console = Console()
-    systems = [get_system(n) for n in system_names()]
     headers = {"k": "k", "u_max": "u_max", "dt": "dt", "duration": "T"}
-    for family in dict.fromkeys(s.physics.family for s in systems):
-        members = [s for s in systems if s.physics.family == family]
-        fields = [f.name for f in dataclasses.fields(members[0].config)]
-        value = {f: [getattr(m.config, f) for m in members] for f in fields}
+    for family in dict.fromkeys(c.family for c in NAMED.values()):
+        members = [(n, c) for n, c in NAMED.items() if c.family == family]
+        fields = [f.name for f in dataclasses.fields(members[0][1])]
+        value = {f: [getattr(c, f) for _, c in members] for f in fields}
         columns = [*headers, *(f for f in fields if f not in headers and len(set(value[f])) > 1)]
         table = Table(title=f"{family} systems", title_justify="left", box=box.SIMPLE_HEAD)
         table.add_column("name", no_wrap=True)
@@ -48,16 +46,16 @@ def run_systems(args: argparse.Namespace) -> int:
             table.add_column(headers.get(f, f), justify="right")
         table.add_column("H", justify="right")
         table.add_column("simplified model omits")
-        for i, s in enumerate(members):
+        for i, (name, config) in enumerate(members):
             cells = [_fmt(value[f][i]) for f in columns]
-            table.add_row(s.name, *cells, str(s.horizon), DESCRIPTIONS[s.name])
+            table.add_row(name, *cells, str(config.horizon), DESCRIPTIONS[name])
         console.print(table)
         shared = ", ".join(f"{f}={_fmt(value[f][0])}" for f in fields if f not in columns)
         console.print(f"every {family} system also has: {shared}", highlight=False, markup=False)
-        for s in members:
-            if s.model_error:
-                wrong = ", ".join(f"{f}={_fmt(v)}" for f, v in s.model_error)
-                line = f"simplified model of {s.name}: {wrong}"
+        for name, _ in members:
+            if name in MODEL_ERRORS:
+                wrong = ", ".join(f"{f}={_fmt(v)}" for f, v in MODEL_ERRORS[name])
+                line = f"simplified model of {name}: {wrong}"
                 console.print(line, highlight=False, markup=False)
         console.print()
     aliases = ", ".join(f"{a} = {t}" for a, t in ALIASES.items())

@@ -17,37 +17,48 @@ learners read (:mod:`simpilco.systems.protocols`).
 Importing this package also registers the Gymnasium environments
 ``simpilco/Pendulum-v0``, ``simpilco/PendulumSpring-v0``, ``simpilco/CartPole-v0``
 and ``simpilco/CartPoleBand-v0`` (see :mod:`simpilco.systems.gym_envs`).
+
+The names below load on first use (PEP 562), so importing the package, its
+configurations (:mod:`~simpilco.systems.configs`) or its registry loads no
+JAX; every module that computes with JAX switches it to float64 first
+(:mod:`simpilco._x64`).
 """
 
-import simpilco._x64  # noqa: F401  (float64 before any array)
-from simpilco.systems.cartpole import CartPoleBandConfig
-from simpilco.systems.custom import UserSystem
-from simpilco.systems.pendulum import PendulumSpringConfig
-from simpilco.systems.protocols import LearningSystem, RealSystem, SimplifiedModel
-from simpilco.systems.registry import get_system, system_names
-from simpilco.systems.rollout import Rollout
-from simpilco.systems.spec import CostSpec, SuccessSpec
-from simpilco.systems.system import System
-from simpilco.systems.task import Task
-from simpilco.systems.user_rollout import RolloutError
+from importlib import import_module
 
-__all__ = [
-    "CartPoleBandConfig",
-    "CostSpec",
-    "LearningSystem",
-    "PendulumSpringConfig",
-    "RealSystem",
-    "Rollout",
-    "RolloutError",
-    "SimplifiedModel",
-    "SuccessSpec",
-    "System",
-    "Task",
-    "UserSystem",
-    "get_system",
-    "system_names",
-]
+from simpilco.systems.gym_ids import register_envs as _register_envs
 
-from simpilco.systems.gym_envs import register_envs as _register_envs  # noqa: E402
+_HOMES = {
+    "CartPoleBandConfig": "configs",
+    "CostSpec": "spec",
+    "LearningSystem": "protocols",
+    "PendulumSpringConfig": "configs",
+    "RealSystem": "protocols",
+    "Rollout": "rollout",
+    "RolloutError": "user_rollout",
+    "SimplifiedModel": "protocols",
+    "SuccessSpec": "spec",
+    "System": "system",
+    "Task": "task",
+    "UserSystem": "custom",
+    "get_system": "registry",
+    "system_names": "registry",
+}
+"""Each public name and the module of this package that defines it."""
+
+__all__ = sorted(_HOMES)
+
+
+def __getattr__(name: str):
+    if name not in _HOMES:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(import_module(f"{__name__}.{_HOMES[name]}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_HOMES])
+
 
 _register_envs()

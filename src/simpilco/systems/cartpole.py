@@ -37,72 +37,23 @@ with ``dE/dt = u dx_c - b dx_c^2``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from simpilco.systems import validate as v
+import simpilco._x64  # noqa: F401  (float64 before any array)
+from simpilco.systems.configs import CartPoleBandConfig
 from simpilco.systems.render import draw_cartpole
 from simpilco.systems.spec import CostSpec, Physics, SuccessSpec
 
 __all__ = [
     "CARTPOLE",
-    "CartPoleBandConfig",
     "CartPoleParams",
     "band_force",
     "derivative",
     "energy",
 ]
-
-
-@dataclass(frozen=True)
-class CartPoleBandConfig:
-    """Every parameter of the (band) cart-pole. Defaults: PILCO's cart-pole, no band.
-
-    Attributes:
-        m_cart: cart mass M (kg), > 0.
-        m_pole: pole mass m (kg), > 0.
-        l: pole length (m), > 0; the pole is a uniform rod.
-        b: viscous friction of the cart (N s/m), >= 0.
-        g: gravitational acceleration (m/s^2), >= 0.
-        k: band stiffness (N/m), >= 0; 0 removes the band.
-        dt: control period (s), > 0.
-        duration: rollout length T (s), >= dt; ``horizon = round(T / dt)``.
-        u_max: force limit (N), > 0; controls are clipped to ``±u_max``.
-        init_mean: mean of the initial state ``[x_c, dx_c, dtheta, theta]``.
-        init_std: standard deviation of the initial state (a number or one
-            per coordinate), >= 0; the initial covariance is diagonal.
-        noise_std: standard deviation of the measurement noise added to every
-            observed state coordinate, >= 0.
-        substeps: RK4 sub-steps per control period, integer >= 1.
-    """
-
-    m_cart: float = 0.5
-    m_pole: float = 0.5
-    l: float = 0.5
-    b: float = 0.1
-    g: float = 9.82
-    k: float = 0.0
-    dt: float = 0.1
-    duration: float = 4.0
-    u_max: float = 10.0
-    init_mean: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
-    init_std: float | tuple[float, ...] = 0.1
-    noise_std: float = 0.01
-    substeps: int = 10
-
-    PHYSICAL_FIELDS: ClassVar[tuple[str, ...]] = ("m_cart", "m_pole", "l", "b", "g")
-    """Fields a simplified model may get wrong (:attr:`System.model_error`)."""
-
-    def __post_init__(self) -> None:
-        v.check_real(self, "m_cart", "cart mass m_cart", gt=0.0)
-        v.check_real(self, "m_pole", "pole mass m_pole", gt=0.0)
-        v.check_real(self, "l", "pole length l", gt=0.0)
-        v.check_real(self, "b", "friction b", ge=0.0)
-        v.check_real(self, "g", "gravity g", ge=0.0)
-        v.check_common(self, dim=4)
 
 
 @jax.tree_util.register_dataclass

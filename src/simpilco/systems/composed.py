@@ -14,6 +14,7 @@ from __future__ import annotations
 import jax
 import numpy as np
 
+import simpilco._x64  # noqa: F401  (float64 before any array)
 from simpilco.systems.integrate import Force, open_loop_trajectory
 from simpilco.systems.protocols import Policy, RealSystem, SimplifiedModel
 from simpilco.systems.rollout import Rollout

@@ -77,6 +77,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+import simpilco._x64  # noqa: F401  (float64 before any array)
 from simpilco.errors import ConfigError
 from simpilco.systems import validate as v
 from simpilco.systems.composed import ComposedSystem

@@ -52,24 +52,15 @@ import numpy as np
 from gymnasium import spaces
 
 from simpilco.errors import ConfigError
-from simpilco.systems.cartpole import CartPoleBandConfig
-from simpilco.systems.pendulum import PendulumSpringConfig
+from simpilco.systems.configs import CartPoleBandConfig, PendulumSpringConfig
 from simpilco.systems.registry import get_system
 from simpilco.systems.render import FrameRenderer
 from simpilco.systems.system import System
 
-__all__ = ["ANGLE_LIMIT", "ENV_IDS", "CartPoleBandEnv", "PendulumSpringEnv", "register_envs"]
+__all__ = ["ANGLE_LIMIT", "CartPoleBandEnv", "PendulumSpringEnv"]
 
 ANGLE_LIMIT = 100.0
 """|angle| (rad, about 16 turns) past which an episode terminates."""
-
-ENV_IDS: dict[str, tuple[str, str]] = {
-    "simpilco/Pendulum-v0": ("PendulumSpringEnv", "pendulum"),
-    "simpilco/PendulumSpring-v0": ("PendulumSpringEnv", "pendulum-spring/k100"),
-    "simpilco/CartPole-v0": ("CartPoleBandEnv", "cartpole"),
-    "simpilco/CartPoleBand-v0": ("CartPoleBandEnv", "cartpole-band/k25"),
-}
-"""Registered id -> (class name, default named configuration)."""
 
 
 class _SystemEnv(gym.Env):
@@ -180,14 +171,3 @@ class CartPoleBandEnv(_SystemEnv):
     _config_type = CartPoleBandConfig
     _default = "cartpole-band/k25"
     _frame_size = (6.0, 2.7)
-
-
-def register_envs() -> None:
-    """Register the ids of :data:`ENV_IDS` with Gymnasium (once; later calls do nothing)."""
-    for env_id, (cls, default) in ENV_IDS.items():
-        if env_id not in gym.registry:
-            gym.register(
-                id=env_id,
-                entry_point=f"simpilco.systems.gym_envs:{cls}",
-                kwargs={"config": default},
-            )

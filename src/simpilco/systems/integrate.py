@@ -25,6 +25,8 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
+import simpilco._x64  # noqa: F401  (float64 before any array)
+
 __all__ = [
     "Derivative",
     "Force",

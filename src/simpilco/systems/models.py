@@ -22,6 +22,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
+import simpilco._x64  # noqa: F401  (float64 before any array)
 from simpilco.systems.integrate import Derivative, Force, no_force, rk4_hold_step
 
 __all__ = ["DiscreteModel", "RK4Model"]

@@ -32,75 +32,25 @@ and ``dE/dt = u dphi - b dphi^2``. With ``k = 0`` this is PILCO's pendulum.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from simpilco.systems import validate as v
+import simpilco._x64  # noqa: F401  (float64 before any array)
+from simpilco.systems.configs import PendulumSpringConfig
 from simpilco.systems.render import draw_pendulum
 from simpilco.systems.spec import CostSpec, Physics, SuccessSpec
 
 __all__ = [
     "PENDULUM",
     "PendulumParams",
-    "PendulumSpringConfig",
     "derivative",
     "energy",
     "spring_compression",
     "spring_force",
     "spring_torque",
 ]
-
-
-@dataclass(frozen=True)
-class PendulumSpringConfig:
-    """Every parameter of the (spring) pendulum. Defaults: PILCO's pendulum, no spring.
-
-    Attributes:
-        m: rod mass (kg), > 0.
-        l: rod length (m), > 0.
-        b: viscous friction at the pivot (N m s), >= 0.
-        g: gravitational acceleration (m/s^2), >= 0.
-        k: spring stiffness (N/m), >= 0; 0 removes the spring.
-        delta: contact angle (rad) from upright, 0 < delta < pi: the spring's
-            free end is at height ``l cos(delta)``.
-        dt: control period (s), > 0.
-        duration: rollout length T (s), >= dt; ``horizon = round(T / dt)``.
-        u_max: torque limit (N m), > 0; controls are clipped to ``±u_max``.
-        init_mean: mean of the initial state ``[dphi, phi]``.
-        init_std: standard deviation of the initial state (a number or one
-            per coordinate), >= 0; the initial covariance is diagonal.
-        noise_std: standard deviation of the measurement noise added to every
-            observed state coordinate, >= 0.
-        substeps: RK4 sub-steps per control period, integer >= 1.
-    """
-
-    m: float = 1.0
-    l: float = 1.0
-    b: float = 0.01
-    g: float = 9.82
-    k: float = 0.0
-    delta: float = 0.3
-    dt: float = 0.1
-    duration: float = 4.0
-    u_max: float = 2.5
-    init_mean: tuple[float, ...] = (0.0, 0.0)
-    init_std: float | tuple[float, ...] = 0.1
-    noise_std: float = 0.01
-    substeps: int = 10
-
-    PHYSICAL_FIELDS: ClassVar[tuple[str, ...]] = ("m", "l", "b", "g", "delta")
-    """Fields a simplified model may get wrong (:attr:`System.model_error`)."""
-
-    def __post_init__(self) -> None:
-        v.check_real(self, "m", "mass m", gt=0.0)
-        v.check_real(self, "l", "length l", gt=0.0)
-        v.check_real(self, "b", "friction b", ge=0.0)
-        v.check_real(self, "g", "gravity g", ge=0.0)
-        v.check_real(self, "delta", "spring contact angle delta", gt=0.0, lt=float(np.pi))
-        v.check_common(self, dim=2)
 
 
 @jax.tree_util.register_dataclass

@@ -25,6 +25,7 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 import jax
 import numpy as np
 
+import simpilco._x64  # noqa: F401  (float64 before any array)
 from simpilco.systems.integrate import Force
 from simpilco.systems.rollout import Rollout
 from simpilco.systems.spec import CostSpec

@@ -35,18 +35,14 @@ N s/m).
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 from simpilco.errors import ConfigError, UnknownSystemError
-from simpilco.systems.cartpole import CartPoleBandConfig
-from simpilco.systems.custom import UserSystem
-from simpilco.systems.loader import (
-    is_user_spec,
-    load_user_system,
-    looks_like_a_file,
-    missing_factory_error,
-)
-from simpilco.systems.pendulum import PendulumSpringConfig
-from simpilco.systems.system import Config, System
+from simpilco.systems.configs import CartPoleBandConfig, Config, PendulumSpringConfig
+
+if TYPE_CHECKING:
+    from simpilco.systems.custom import UserSystem
+    from simpilco.systems.system import System
 
 __all__ = ["ALIASES", "DESCRIPTIONS", "MODEL_ERRORS", "NAMED", "get_system", "system_names"]
 
@@ -113,6 +109,15 @@ def get_system(name: str, **overrides) -> System | UserSystem:
         UnknownSystemError: ``name`` is not a named configuration.
         ConfigError: an override names no field or is out of its range.
     """
+    # The systems themselves load JAX: imported here, so the tables above do not.
+    from simpilco.systems.loader import (
+        is_user_spec,
+        load_user_system,
+        looks_like_a_file,
+        missing_factory_error,
+    )
+    from simpilco.systems.system import System
+
     if is_user_spec(name):
         return load_user_system(name, **overrides)
     canonical = ALIASES.get(name, name)

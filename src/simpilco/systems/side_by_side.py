@@ -13,11 +13,14 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from simpilco.errors import ConfigError
-from simpilco.systems.system import System
+
+if TYPE_CHECKING:
+    from simpilco.systems.system import System
 
 __all__ = ["POLICIES", "SideBySide", "plot_side_by_side", "side_by_side"]
 

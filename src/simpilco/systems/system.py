@@ -21,18 +21,19 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+import simpilco._x64  # noqa: F401  (float64 before any array)
 from simpilco.errors import ConfigError
-from simpilco.systems.cartpole import CARTPOLE, CartPoleBandConfig
+from simpilco.systems.cartpole import CARTPOLE
 from simpilco.systems.composed import ComposedSystem
+from simpilco.systems.configs import CartPoleBandConfig, Config, PendulumSpringConfig
 from simpilco.systems.models import RK4Model
-from simpilco.systems.pendulum import PENDULUM, PendulumSpringConfig
+from simpilco.systems.pendulum import PENDULUM
 from simpilco.systems.simulator import Simulator
 from simpilco.systems.spec import Physics
 from simpilco.systems.task import Task
 
-__all__ = ["Config", "System"]
+__all__ = ["System"]
 
-Config = PendulumSpringConfig | CartPoleBandConfig
 _PHYSICS: dict[type, Physics] = {PendulumSpringConfig: PENDULUM, CartPoleBandConfig: CARTPOLE}
 
 
@@ -48,7 +49,7 @@ def _task(config: Config, physics: Physics) -> Task:
         control_names=physics.control_names,
         angle_indices=physics.angle_indices,
         dt=config.dt,
-        horizon=round(config.duration / config.dt),
+        horizon=config.horizon,
         u_max=config.u_max,
         init_mean=np.array(config.init_mean, dtype=float),
         init_cov=np.diag(std**2),
