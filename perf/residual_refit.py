@@ -12,7 +12,7 @@ fits on one system:
   when the fit needs one;
 * ``grad_steady_s``: the median of ``--repeats`` further calls (no compilation);
 * ``cma_short_s`` and ``cma_long_s``: the anchored CMA-ES search of
-  :func:`~simpilco.learners.initial_policy.anchored_cma` with ``--generations``
+  :func:`~simpilco.learners.anchored_search.anchored_cma` with ``--generations``
   and ten times as many generations; their difference is the search's
   steady cost, the short one's excess over a tenth of that its fixed cost
   (compilation, the goal LQR).
@@ -38,8 +38,8 @@ from _output import print_results
 
 import simpilco.engine  # noqa: F401  (float64)
 from simpilco.engine import RBFPolicy, SaturatingCost, evaluate_policy
+from simpilco.learners.anchored_search import anchored_cma
 from simpilco.learners.correction import CorrectedSystem
-from simpilco.learners.initial_policy import anchored_cma
 from simpilco.learners.residual import ResidualFrame
 from simpilco.systems import get_system
 

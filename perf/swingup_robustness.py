@@ -4,7 +4,7 @@ On a band cart-pole with the band's force known exactly (the corrected model
 ``f_W`` of :mod:`simpilco.learners.correction` with ``W`` = ``-k`` on the cart
 position and nothing else), for each ``--seeds``:
 
-1. one anchored CMA-ES run (:func:`~simpilco.learners.initial_policy.anchored_cma`,
+1. one anchored CMA-ES run (:func:`~simpilco.learners.anchored_search.anchored_cma`,
    ``--generations``) on that model;
 2. for its policy: the mean-start cost CMA-ES scored; ``J`` of ``N(mu_0, S_0)``
    by linearisation and by the unscented transform
@@ -39,9 +39,9 @@ from _output import print_results
 import simpilco.engine  # noqa: F401  (float64)
 from simpilco.engine import RBFPolicy, SaturatingCost, evaluate_policy
 from simpilco.engine.residual import simplified_model
+from simpilco.learners.anchored_search import anchored_cma
 from simpilco.learners.correction import CorrectedSystem
 from simpilco.learners.initial_policy import (
-    anchored_cma,
     rollouts_from,
     sampled_costs,
     unravel_flat,

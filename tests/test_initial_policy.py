@@ -13,8 +13,8 @@ from simpilco.engine import (
     evaluate_policy,
     simplified_model,
 )
+from simpilco.learners.anchored_search import anchored_cma
 from simpilco.learners.initial_policy import (
-    anchored_cma,
     plain_cma,
     sampled_costs,
     simplified_rollout,
@@ -32,12 +32,16 @@ def anchored():
     return system, policy, found
 
 
-def test_anchored_policy_balances_from_near_the_goal(anchored):
-    system, policy, found = anchored
+def _unravel(system, policy, theta):
     _, unravel = jax.flatten_util.ravel_pytree(
         policy.init_params(0, system.init_mean, system.init_cov)
     )
-    params = unravel(jnp.asarray(found.theta))
+    return unravel(jnp.asarray(theta))
+
+
+def _assert_balances(system, policy, theta):
+    """Simplified-model rollouts from 8 states near the goal keep the tip at the target."""
+    params = _unravel(system, policy, theta)
     rng = np.random.default_rng(0)
     starts = system.goal_state + 0.05 * rng.standard_normal((8, system.state_dim))
     rollout = jax.jit(jax.vmap(lambda x0: simplified_rollout(system, policy, params, x0)[0]))
@@ -47,6 +51,29 @@ def test_anchored_policy_balances_from_near_the_goal(anchored):
     )
     assert tip_error.max() < 0.1, "the goal LQR half of the policy must hold the pole up"
     assert np.abs(states[:, :, 0]).max() < 0.5
+
+
+def test_anchored_policy_balances_from_near_the_goal(anchored):
+    system, policy, found = anchored
+    _assert_balances(system, policy, found.theta)
+
+
+def test_a_search_from_a_policy_keeps_it_and_refits_the_goal_half_to_the_new_model(anchored):
+    """From a policy found on the band-free cart-pole, on the k = 120 band cart-pole: the
+    centres are the policy's, CMA-ES starts at its spread targets (a step size of 1e-9
+    cannot move them further), and the goal half balances on the new model."""
+    system, policy, found = anchored
+    banded = get_system("cartpole-band/k120")
+    again = anchored_cma(
+        banded, policy, seed=4, sigma=1e-9, popsize=8, generations=2, runs=1, start=found.theta
+    )
+    old, new = _unravel(system, policy, found.theta), _unravel(system, policy, again.theta)
+    np.testing.assert_array_equal(new.centres, old.centres)
+    np.testing.assert_array_equal(new.log_lengthscales, old.log_lengthscales)
+    n_goal = policy.n_centres // 2
+    np.testing.assert_allclose(new.targets[n_goal:], old.targets[n_goal:], atol=1e-6)
+    assert np.abs(np.asarray(new.targets[:n_goal] - old.targets[:n_goal])).max() > 1e-3
+    _assert_balances(banded, policy, again.theta)
 
 
 def test_anchored_policy_is_near_zero_at_the_goal(anchored):

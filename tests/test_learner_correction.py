@@ -9,7 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from tiny_budgets import TINY_CMA
+from tiny_budgets import TINY_RESIDUAL
 
 from simpilco.errors import ConfigError
 from simpilco.learners import LearnerConfig, learn, resume
@@ -142,7 +142,7 @@ def test_corrected_models_of_one_system_differ_only_in_their_traced_weights():
 
 def test_residual_iteration_records_the_force_and_the_replanned_search(tmp_path):
     out = tmp_path / "run"
-    options = {**TINY_CMA, "confirm_rollouts": 1, "replan_select": "predicted"}
+    options = {**TINY_RESIDUAL, "confirm_rollouts": 1, "replan_select": "predicted"}
     learn("pendulum-spring/k100", "residual", 0, out, max_rollouts=2, **options)
     lines = [json.loads(s) for s in (out / "metrics.jsonl").read_text().splitlines()]
     it = lines[1]
@@ -157,7 +157,10 @@ def test_residual_iteration_records_the_force_and_the_replanned_search(tmp_path)
 
 def test_sampled_replan_runs_the_candidate_with_the_lowest_sampled_cost(tmp_path):
     out = tmp_path / "run"
-    options = {**TINY_CMA, "confirm_rollouts": 1}  # replan_select left at its default, "sampled"
+    options = {
+        **TINY_RESIDUAL,
+        "confirm_rollouts": 1,
+    }  # replan_select left at its default, "sampled"
     learn("pendulum-spring/k100", "residual", 0, out, max_rollouts=2, **options)
     lines = [json.loads(s) for s in (out / "metrics.jsonl").read_text().splitlines()]
     replan = lines[1]["replan"]
@@ -200,9 +203,19 @@ def test_residual_with_the_force_resumes_to_the_same_result(tmp_path):
     """A run stopped after its first rollout and resumed fits the same force and
     runs the same policy as an uninterrupted one."""
     a = learn(
-        "pendulum-spring/k100", "residual", 1, tmp_path / "a", **{**TINY_CMA, "max_rollouts": 2}
+        "pendulum-spring/k100",
+        "residual",
+        1,
+        tmp_path / "a",
+        **{**TINY_RESIDUAL, "max_rollouts": 2},
     )
-    learn("pendulum-spring/k100", "residual", 1, tmp_path / "b", **{**TINY_CMA, "max_rollouts": 1})
+    learn(
+        "pendulum-spring/k100",
+        "residual",
+        1,
+        tmp_path / "b",
+        **{**TINY_RESIDUAL, "max_rollouts": 1},
+    )
     b = resume(tmp_path / "b", quiet=True, max_rollouts=2)
     name = "policies/policy_001.npz"
     with np.load(a.run_dir / name) as x, np.load(b.run_dir / name) as y:

@@ -2,7 +2,8 @@
 
 ``TINY`` is keyword arguments of :func:`simpilco.learners.learn` for every
 learner (a 1 s rollout), ``TINY_CMA`` adds the CMA-ES start's budgets for
-``difference`` and ``residual``; ``BUDGET_ARGS`` and ``CMA_BUDGET_ARGS`` are the
+``difference`` and ``residual``, ``TINY_RESIDUAL`` the replanned search's for
+``residual``; ``BUDGET_ARGS`` and ``CMA_BUDGET_ARGS`` are the
 same budgets as ``simpilco learn`` options, without the rollout length (a user
 system has no ``duration`` field).
 """
@@ -11,6 +12,7 @@ TINY_BUDGETS = dict(policy_iterations=3, gp_iterations=10, gp_restarts=0, n_cent
 CMA_BUDGETS = dict(cma_generations=4, cma_popsize=6, cma_refine_iterations=3)
 TINY = dict(system_overrides={"duration": 1.0}, **TINY_BUDGETS, plots=False, quiet=True)
 TINY_CMA = {**TINY, **CMA_BUDGETS}
+TINY_RESIDUAL = {**TINY_CMA, "replan_generations": 4}
 
 
 def _flags(options: dict) -> list[str]:

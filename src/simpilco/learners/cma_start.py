@@ -2,7 +2,7 @@
 
 Thesis sec. 3.3.1: ``pi_initial`` minimises the saturating cost of
 deterministic simplified-model rollouts, found by CMA-ES
-(:func:`~simpilco.learners.initial_policy.anchored_cma` on a system with a
+(:func:`~simpilco.learners.anchored_search.anchored_cma` on a system with a
 goal state, else :func:`~simpilco.learners.initial_policy.plain_cma`), then
 refined by L-BFGS on its expected cost under the Gaussian propagation of the
 same model (:func:`~simpilco.learners.refinement.refine_under_propagation`).
@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from simpilco.learners.anchored_search import anchored_cma
 from simpilco.learners.context import CMA_PROGRESS, LearningContext
-from simpilco.learners.initial_policy import InitialPolicy, anchored_cma, plain_cma
+from simpilco.learners.initial_policy import InitialPolicy, plain_cma
 from simpilco.learners.options import CMAOptions
 from simpilco.learners.refinement import Refinement, refine_under_propagation
 from simpilco.learners.strategies.protocol import FirstPolicy
@@ -31,8 +32,15 @@ def anchored(cma: CMAOptions, system) -> bool:
     return cma.anchor and system.goal_state is not None
 
 
-def cma_search(ctx: LearningContext, cma: CMAOptions, system, index: int) -> InitialPolicy:
-    """CMA-ES (sec. 3.3.1) on ``system``'s simplified model, anchored when it has a goal."""
+def cma_search(
+    ctx: LearningContext, cma: CMAOptions, system, index: int, start: np.ndarray | None = None
+) -> InitialPolicy:
+    """CMA-ES (sec. 3.3.1) on ``system``'s simplified model, anchored when it has a goal.
+
+    With ``start`` (flat policy parameters) one run starts from that policy
+    (:func:`~simpilco.learners.anchored_search.anchored_cma`); without, the
+    search starts afresh (three anchored runs, or PILCO's initialisation).
+    """
     options = dict(
         seed=ctx.seed(index, "cma"),
         sigma=cma.sigma,
@@ -41,10 +49,14 @@ def cma_search(ctx: LearningContext, cma: CMAOptions, system, index: int) -> Ini
         callback=ctx.progress(CMA_PROGRESS),
     )
     if anchored(cma, system):
+        if start is not None:
+            return anchored_cma(system, ctx.policy, runs=1, start=start, **options)
         return anchored_cma(system, ctx.policy, **options)
+    if start is not None:
+        return plain_cma(system, ctx.policy, ctx.params_from_vector(start), **options)
     seed = ctx.seed(0, "policy-init")
-    start = ctx.policy.init_params(seed, system.init_mean, system.init_cov)
-    return plain_cma(system, ctx.policy, start, **options)
+    initial = ctx.policy.init_params(seed, system.init_mean, system.init_cov)
+    return plain_cma(system, ctx.policy, initial, **options)
 
 
 def refine(

@@ -147,6 +147,7 @@ ADDED_LATER: dict[str, Any] = {
     "replan": False,
     "held_force": True,
     "replan_select": "predicted",
+    "replan_start": "fresh",
 }
 """``residual`` options added after its first runs, with the value that means "as
 before" (an older ``config.json`` without them resumes as it was made)."""

@@ -7,29 +7,12 @@ vmapped call.
 
 Two parameterisations of the search:
 
-* **plain** (the thesis'): CMA-ES on every centre, target and lengthscale
-  of the RBF policy, from PILCO's initialisation, on the rollout from the
-  initial-state mean. Enough for the pendulums.
-* **anchored** (used when the system declares ``goal_state``, the
-  equilibrium its cost's target belongs to): half the centres sit near the
-  goal and their targets are *not* searched. They are fitted, for every
-  candidate, to the discrete-time LQR of the simplified model linearised at
-  the goal, so every candidate balances once it is near the top; CMA-ES
-  searches only the other centres' targets (the swing-up), on the cost
-  averaged over a fixed set of initial states. On the cart-pole, plain
-  CMA-ES found no policy that balances in 5 of 5 seeds; the anchored search
-  found one in 5 of 5 (``docs/notes/cma-initial-policy-study.md``).
-
-The anchored parameterisation, for targets ``t = [t_g; t_s]`` of the goal
-and spread centres: the RBF policy's pre-squash control at features ``f``
-is ``g(f) = k(f, C) (K + sn^2 I)^{-1} t = Phi(f) t`` (linear in ``t``).
-With ``z*_j`` the inverse-squashed LQR control ``-K (x_j - x_goal)`` at
-states ``x_j`` near the goal, weighted least squares gives
-
-.. math::  t_g = (P_g^T W P_g + \\epsilon I)^{-1} P_g^T W (z^* - P_s t_s)
-               = a - B t_s,
-
-so a candidate ``t_s`` determines the whole policy.
+* **plain** (the thesis', :func:`plain_cma`): CMA-ES on every centre, target
+  and lengthscale of the RBF policy, from PILCO's initialisation, on the
+  rollout from the initial-state mean. Enough for the pendulums.
+* **anchored** (:mod:`~simpilco.learners.anchored_search`, used when the
+  system declares ``goal_state``): half the centres balance at the goal by
+  construction and CMA-ES searches the swing-up half.
 """
 
 from __future__ import annotations
@@ -42,21 +25,14 @@ from functools import cache, partial
 import jax
 import jax.numpy as jnp
 import numpy as np
-import scipy.linalg
 from jax.flatten_util import ravel_pytree
 
 from simpilco.engine import RBFParams, RBFPolicy, SaturatingCost, cost
-from simpilco.engine.policies import RBF_NOISE_STD, RBF_SIGNAL_STD, squash
 from simpilco.engine.residual import simplified_model
-from simpilco.engine.trig import features
 from simpilco.learners.optimisers import cmaes
-from simpilco.learners.residual import batched_step
-from simpilco.systems.integrate import open_loop_trajectory
-from simpilco.systems.rollout import Rollout
 
 __all__ = [
     "InitialPolicy",
-    "anchored_cma",
     "finish_search",
     "plain_cma",
     "rollouts_from",
@@ -64,19 +40,6 @@ __all__ = [
     "simplified_rollout",
     "unravel_flat",
 ]
-
-_LQR_R = 0.1
-"""Control weight of the goal LQR (the state weight is the cost's Hessian)."""
-_GOAL_SAMPLE_STD = 0.3
-"""Spread of the perturbed goal states the LQR is fitted on."""
-_GOAL_CENTRE_STD = 0.5
-"""Spread of the goal centres around the goal."""
-_GOAL_WEIGHT = 30.0
-"""Weight of the goal itself in the fit (no bias at the equilibrium)."""
-_ANGLE_LENGTHSCALE = 0.7
-"""Lengthscale of the sin/cos features (PILCO's cart-pole policy uses 0.7)."""
-_REJECT_KERNEL = 0.1
-"""A spread centre must have kernel value below this with the goal."""
 
 
 @dataclass(frozen=True)
@@ -150,18 +113,6 @@ def rollouts_from(model, policy, flat, starts, horizon):
     return jax.vmap(lambda x0: _rollout(model, policy, params, x0, horizon))(starts)
 
 
-@jax.jit
-def _jacobians(model, x, u):
-    """``(df/dx, df/du)`` of the model at ``(x, u)``."""
-    return jax.jacobian(model, argnums=(0, 1))(x, u)
-
-
-@jax.jit
-def _trajectories(model, x0s, controls):
-    """States ``(N, H+1, D)`` of the model from ``x0s`` (N, D) under ``controls`` (N, H, F)."""
-    return jax.vmap(partial(open_loop_trajectory, model))(x0s, controls)
-
-
 def finish_search(system, policy, flat, started, generations, evaluations, runs):
     """:class:`InitialPolicy` of the flat parameters ``flat``, with its simplified-model rollout
     from the initial-state mean; ``started`` is the search's ``time.perf_counter()`` start."""
@@ -217,166 +168,6 @@ def plain_cma(
     return finish_search(
         system, policy, result.x, started, result.iterations, result.evaluations, 1
     )
-
-
-class _GoalFit:
-    """LQR at the goal and the states and pre-squash controls the goal centres fit."""
-
-    def __init__(self, system, rng: np.random.Generator):
-        D, F = system.state_dim, system.control_dim
-        self.goal = np.asarray(system.goal_state, dtype=float)
-        self.angles = list(system.angle_indices)
-        u_max = float(system.u_max)
-        goal, model = jnp.asarray(self.goal), simplified_model(system.simplified_step)
-        A, B = (np.asarray(j) for j in _jacobians(model, goal, jnp.zeros(F)))
-        sat = SaturatingCost.from_spec(system.cost)
-        Q = np.asarray(jax.hessian(lambda x: cost(sat, x[None], tuple(self.angles))[0])(goal))
-        Q = 0.5 * (Q + Q.T) + 1e-6 * np.eye(D)
-        R = _LQR_R * np.eye(F)
-        P = scipy.linalg.solve_discrete_are(A, B, Q, R)
-        self.gain = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
-
-        # States the saturated LQR visits from perturbed goal states (20 x 20 steps).
-        x = self.goal + _GOAL_SAMPLE_STD * rng.standard_normal((20, D))
-        visited = [self.goal[None], x]
-        for _ in range(19):
-            x = np.asarray(batched_step(model, jnp.asarray(x), jnp.asarray(self.lqr(x, u_max))))
-            visited.append(x)
-        X = np.concatenate(visited)
-        X = X[np.all(np.abs(self.offset(X)) < 5 * _GOAL_SAMPLE_STD + 2.0, axis=1)]
-        U = self.lqr(X, 0.95 * u_max)
-        grid = np.linspace(-np.pi / 2, np.pi / 2, 20001)  # squash is monotone here
-        self.pre_squash = np.interp(U, np.asarray(squash(jnp.asarray(grid), u_max)), grid)
-        self.features = np.asarray(features(jnp.asarray(X), tuple(self.angles)))
-        self.weights = np.ones(len(X))
-        self.weights[0] = _GOAL_WEIGHT
-
-    def offset(self, x: np.ndarray) -> np.ndarray:
-        """``x - goal`` with angle differences wrapped to ``[-pi, pi)``."""
-        d = np.array(x - self.goal)
-        d[..., self.angles] = (d[..., self.angles] + np.pi) % (2 * np.pi) - np.pi
-        return d
-
-    def lqr(self, x: np.ndarray, limit: float) -> np.ndarray:
-        return np.clip(-self.offset(x) @ self.gain.T, -limit, limit)
-
-
-def _spread_std(system, rng: np.random.Generator) -> np.ndarray:
-    """Per-coordinate spread of 30 random-control simplified-model rollouts."""
-    D, F, H, u_max = system.state_dim, system.control_dim, system.horizon, system.u_max
-    X0 = system.sample_initial_states(rng, 30)
-    U = rng.uniform(-u_max, u_max, (30, H, F))
-    model = simplified_model(system.simplified_step)
-    xs = np.asarray(_trajectories(model, jnp.asarray(X0), jnp.asarray(U)))
-    return xs.reshape(-1, D).std(0)
-
-
-def anchored_cma(
-    system,
-    policy: RBFPolicy,
-    *,
-    seed: int,
-    sigma: float,
-    popsize: int,
-    generations: int,
-    runs: int = 3,
-    n_starts: int = 16,
-    n_check: int = 20,
-    callback: Callable[[int, float], None] | None = None,
-) -> InitialPolicy:
-    """CMA-ES on the swing-up half of an LQR-anchored RBF policy (module docstring).
-
-    ``runs`` independent CMA-ES runs (new spread centres each) share
-    ``generations``; each minimises the summed saturating cost averaged
-    over ``n_starts`` fixed initial states (the mean and draws from the
-    initial distribution). The result is the run whose policy passes
-    ``system.is_success`` on the simplified model from the mean, then from
-    most of ``n_check`` held-out initial states, then has the lowest cost.
-    """
-    started = time.perf_counter()
-    rng = np.random.default_rng(seed)
-    D, F, M = system.state_dim, system.control_dim, policy.n_centres
-    n_goal = M // 2
-    n_spread = M - n_goal
-    if n_goal < 1:
-        raise ValueError("the anchored search needs at least 2 policy centres")
-    angles = tuple(system.angle_indices)
-    plain = [i for i in range(D) if i not in angles]
-    fit = _GoalFit(system, rng)
-    spread = _spread_std(system, rng)
-    ls = np.concatenate([spread[plain], np.full(2 * len(angles), _ANGLE_LENGTHSCALE)])
-    goal_features = np.asarray(features(jnp.asarray(fit.goal), angles))
-
-    def kernel(a, b):
-        return RBF_SIGNAL_STD**2 * np.exp(-0.5 * (((a[:, None] - b[None]) / ls) ** 2).sum(-1))
-
-    def structure():
-        """Centres, and the affine map from spread targets to flat parameters."""
-        chosen = np.empty((0, D))
-        while len(chosen) < n_spread:
-            c = spread * rng.standard_normal((4 * n_spread, D))
-            c[:, list(angles)] = rng.uniform(-np.pi, np.pi, (4 * n_spread, len(angles)))
-            far = kernel(np.asarray(features(jnp.asarray(c), angles)), goal_features[None])
-            chosen = np.vstack([chosen, c[far[:, 0] < _REJECT_KERNEL]])
-        near = fit.goal + _GOAL_CENTRE_STD * rng.standard_normal((n_goal, D))
-        C = np.asarray(features(jnp.asarray(np.vstack([near, chosen[:n_spread]])), angles))
-        Phi = np.linalg.solve(
-            kernel(C, C) + RBF_NOISE_STD**2 * np.eye(M), kernel(fit.features, C).T
-        ).T
-        Pg, Ps = Phi[:, :n_goal], Phi[:, n_goal:]
-        WPg = Pg.T * fit.weights**2
-        solve = np.linalg.solve(WPg @ Pg + 1e-4 * np.eye(n_goal), WPg)
-        a, B = solve @ fit.pre_squash, solve @ Ps
-        log_l = np.tile(np.log(ls), (F, 1))
-        base = np.asarray(ravel_pytree(RBFParams(C, np.zeros((M, F)), log_l))[0])
-        first = C.size  # the targets follow the centres in the flat layout
-
-        def assemble(T):
-            T = np.asarray(T, dtype=float).reshape(-1, n_spread, F)
-            goal_targets = a[None] - np.einsum("gs,psf->pgf", B, T)
-            out = np.tile(base, (len(T), 1))
-            out[:, first : first + M * F] = np.concatenate([goal_targets, T], 1).reshape(len(T), -1)
-            return out
-
-        return assemble
-
-    starts = np.vstack([system.init_mean, system.sample_initial_states(rng, n_starts - 1)])
-    checks = np.vstack([system.init_mean, system.sample_initial_states(rng, n_check)])
-    sat = SaturatingCost.from_spec(system.cost)
-    model = simplified_model(system.simplified_step)
-
-    def batch(flats):
-        return _mean_costs(model, policy, flats, jnp.asarray(starts), sat, system.horizon, angles)
-
-    def check(flat, x0s):
-        return rollouts_from(model, policy, flat, x0s, system.horizon)
-
-    times = system.dt * np.arange(system.horizon + 1)
-    best_key, best_flat = None, None
-    used = evaluations = 0
-    for run in range(runs):
-        assemble = structure()
-        budget = (generations - used) // (runs - run)
-        if budget < 1:
-            break
-        result = cmaes(
-            lambda Z, assemble=assemble: np.asarray(batch(jnp.asarray(assemble(Z)))),
-            rng.standard_normal(n_spread * F),
-            sigma=sigma,
-            popsize=popsize,
-            max_generations=budget,
-            seed=int(rng.integers(1, 2**31 - 1)),
-            callback=None if callback is None else lambda g, f, o=used: callback(o + g, f),
-        )
-        used += result.iterations
-        evaluations += result.evaluations
-        flat = assemble(result.x[None])[0]
-        xs, us = (np.asarray(a) for a in check(jnp.asarray(flat), jnp.asarray(checks)))
-        ok = [system.is_success(Rollout(xs[i], us[i], times)) for i in range(len(checks))]
-        key = (not ok[0], -float(np.mean(ok[1:])), result.value)
-        if best_key is None or key < best_key:
-            best_key, best_flat = key, flat
-    return finish_search(system, policy, best_flat, started, used, evaluations, runs)
 
 
 def sampled_costs(model, system, policy: RBFPolicy, flats, starts) -> np.ndarray:

@@ -27,6 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from simpilco.engine import RBFParams, RBFPolicy, SaturatingCost
+from simpilco.learners.compile_watch import CompileWatch
 from simpilco.learners.config import LearnerConfig
 from simpilco.learners.context import LearningContext
 from simpilco.learners.model_fit import fit_dynamics_gp
@@ -348,4 +349,5 @@ def run_learning(
     ctx = LearningContext(
         run, run.config, system, reporter, policy, SaturatingCost.from_spec(system.cost)
     )
-    return _Loop(ctx, strategy(run.config.learner), should_stop).run()
+    with CompileWatch(reporter):
+        return _Loop(ctx, strategy(run.config.learner), should_stop).run()

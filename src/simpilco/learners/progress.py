@@ -1,4 +1,4 @@
-"""Progress shown on long work: iteration, stage, current J, elapsed time."""
+"""Progress shown on long work: iteration, stage, current J, elapsed time, compilation."""
 
 from __future__ import annotations
 
@@ -29,6 +29,10 @@ class Reporter:
         self._status = None
         self._stage = ""
         self._started = time.perf_counter()
+        self._detail = ""
+        self._compiled: list[tuple[str, float]] = []
+        self.compile_seconds = 0.0
+        """Seconds spent compiling over the whole run (reported by ``compiled``)."""
 
     def log(self, message: str) -> None:
         """A line that stays on screen."""
@@ -41,6 +45,7 @@ class Reporter:
         self._beat()
         self._stage = stage
         self._started = time.perf_counter()
+        self._compiled = []
         if self.quiet:
             return
         if self.console.is_terminal:
@@ -52,17 +57,44 @@ class Reporter:
     def update(self, detail: str) -> None:
         """Refresh the status line with e.g. the current J."""
         self._beat()
-        if self._status is not None:
-            elapsed = time.perf_counter() - self._started
-            self._status.update(f"{self._stage}: {detail} [{elapsed:.0f} s]")
+        self._detail = detail
+        self._show(detail)
+
+    def compiling(self, program: str) -> None:
+        """A program starts compiling: the status line says so until the next update."""
+        self._beat()
+        self._show(f"compiling {program} (once per shape)")
+
+    def compiled(self, program: str, seconds: float) -> None:
+        """A program finished compiling in ``seconds``."""
+        self._compiled.append((program, seconds))
+        self.compile_seconds += seconds
+        self._show(self._detail)
 
     def end(self) -> float:
-        """Stop the spinner; returns the stage's seconds."""
+        """Stop the spinner; returns the stage's seconds.
+
+        A stage that compiled for a second or more logs what it compiled.
+        """
         self._beat()
         if self._status is not None:
             self._status.stop()
             self._status = None
+        total = sum(s for _, s in self._compiled)
+        if total >= 1.0 and not self.quiet:
+            slowest = sorted(self._compiled, key=lambda c: -c[1])[:3]
+            names = ", ".join(f"{name} {s:.1f} s" for name, s in slowest)
+            self.console.log(
+                f"{self._stage}: compiled {len(self._compiled)} program(s) in {total:.1f} s "
+                f"({names})"
+            )
+        self._compiled = []
         return time.perf_counter() - self._started
+
+    def _show(self, detail: str) -> None:
+        if self._status is not None:
+            elapsed = time.perf_counter() - self._started
+            self._status.update(f"{self._stage}: {detail} [{elapsed:.0f} s]")
 
     def _beat(self) -> None:
         if self._heartbeat is not None:

@@ -1,0 +1,261 @@
+"""CMA-ES on the swing-up half of an RBF policy whose other half is anchored to the goal's LQR.
+
+Used for the first policy when the system declares ``goal_state`` (the
+equilibrium its cost's target belongs to), and by ``residual``'s replanning
+on each corrected model. Half the centres sit near the goal and their
+targets are *not* searched: for every candidate they are fitted to the
+discrete-time LQR of the model linearised at the goal, so every candidate
+balances once it is near the top. CMA-ES searches only the other centres'
+targets (the swing-up), on the cost averaged over a fixed set of initial
+states. On the cart-pole, plain CMA-ES found no policy that balances in 5 of
+5 seeds; the anchored search found one in 5 of 5
+(``docs/notes/cma-initial-policy-study.md``).
+
+The parameterisation, for targets ``t = [t_g; t_s]`` of the goal and spread
+centres: the RBF policy's pre-squash control at features ``f`` is
+``g(f) = k(f, C) (K + sn^2 I)^{-1} t = Phi(f) t`` (linear in ``t``). With
+``z*_j`` the inverse-squashed LQR control ``-K (x_j - x_goal)`` at states
+``x_j`` near the goal, weighted least squares gives
+
+.. math::  t_g = (P_g^T W P_g + \\epsilon I)^{-1} P_g^T W (z^* - P_s t_s)
+               = a - B t_s,
+
+so a candidate ``t_s`` determines the whole policy.
+
+A **fresh** search draws new centres for each of its runs and starts CMA-ES
+at ``t_s ~ N(0, I)``. A search **from a policy** keeps that policy's centres
+and lengthscales, refits ``a`` and ``B`` to the LQR of the model it is given,
+and starts CMA-ES at the policy's own ``t_s``: on a corrected model that
+differs little from the last one, the previous swing-up is a few
+generations from the new optimum.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import scipy.linalg
+from jax.flatten_util import ravel_pytree
+
+from simpilco.engine import RBFParams, RBFPolicy, SaturatingCost, cost
+from simpilco.engine.policies import RBF_NOISE_STD, RBF_SIGNAL_STD, squash
+from simpilco.engine.residual import simplified_model
+from simpilco.engine.trig import features
+from simpilco.learners.initial_policy import (
+    InitialPolicy,
+    finish_search,
+    rollouts_from,
+    sampled_costs,
+    unravel_flat,
+)
+from simpilco.learners.optimisers import cmaes
+from simpilco.learners.residual import batched_step
+from simpilco.systems.integrate import open_loop_trajectory
+from simpilco.systems.rollout import Rollout
+
+__all__ = ["anchored_cma"]
+
+_LQR_R = 0.1
+"""Control weight of the goal LQR (the state weight is the cost's Hessian)."""
+_GOAL_SAMPLE_STD = 0.3
+"""Spread of the perturbed goal states the LQR is fitted on."""
+_GOAL_CENTRE_STD = 0.5
+"""Spread of the goal centres around the goal."""
+_GOAL_WEIGHT = 30.0
+"""Weight of the goal itself in the fit (no bias at the equilibrium)."""
+_ANGLE_LENGTHSCALE = 0.7
+"""Lengthscale of the sin/cos features (PILCO's cart-pole policy uses 0.7)."""
+_REJECT_KERNEL = 0.1
+"""A spread centre must have kernel value below this with the goal."""
+
+
+@jax.jit
+def _jacobians(model, x, u):
+    """``(df/dx, df/du)`` of the model at ``(x, u)``."""
+    return jax.jacobian(model, argnums=(0, 1))(x, u)
+
+
+@jax.jit
+def _trajectories(model, x0s, controls):
+    """States ``(N, H+1, D)`` of the model from ``x0s`` (N, D) under ``controls`` (N, H, F)."""
+    return jax.vmap(partial(open_loop_trajectory, model))(x0s, controls)
+
+
+class _GoalFit:
+    """LQR at the goal and the states and pre-squash controls the goal centres fit."""
+
+    def __init__(self, system, rng: np.random.Generator):
+        D, F = system.state_dim, system.control_dim
+        self.goal = np.asarray(system.goal_state, dtype=float)
+        self.angles = list(system.angle_indices)
+        u_max = float(system.u_max)
+        goal, model = jnp.asarray(self.goal), simplified_model(system.simplified_step)
+        A, B = (np.asarray(j) for j in _jacobians(model, goal, jnp.zeros(F)))
+        sat = SaturatingCost.from_spec(system.cost)
+        Q = np.asarray(jax.hessian(lambda x: cost(sat, x[None], tuple(self.angles))[0])(goal))
+        Q = 0.5 * (Q + Q.T) + 1e-6 * np.eye(D)
+        R = _LQR_R * np.eye(F)
+        P = scipy.linalg.solve_discrete_are(A, B, Q, R)
+        self.gain = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+
+        # States the saturated LQR visits from perturbed goal states (20 x 20 steps).
+        x = self.goal + _GOAL_SAMPLE_STD * rng.standard_normal((20, D))
+        visited = [self.goal[None], x]
+        for _ in range(19):
+            x = np.asarray(batched_step(model, jnp.asarray(x), jnp.asarray(self.lqr(x, u_max))))
+            visited.append(x)
+        X = np.concatenate(visited)
+        X = X[np.all(np.abs(self.offset(X)) < 5 * _GOAL_SAMPLE_STD + 2.0, axis=1)]
+        U = self.lqr(X, 0.95 * u_max)
+        grid = np.linspace(-np.pi / 2, np.pi / 2, 20001)  # squash is monotone here
+        self.pre_squash = np.interp(U, np.asarray(squash(jnp.asarray(grid), u_max)), grid)
+        self.features = np.asarray(features(jnp.asarray(X), tuple(self.angles)))
+        self.weights = np.ones(len(X))
+        self.weights[0] = _GOAL_WEIGHT
+
+    def offset(self, x: np.ndarray) -> np.ndarray:
+        """``x - goal`` with angle differences wrapped to ``[-pi, pi)``."""
+        d = np.array(x - self.goal)
+        d[..., self.angles] = (d[..., self.angles] + np.pi) % (2 * np.pi) - np.pi
+        return d
+
+    def lqr(self, x: np.ndarray, limit: float) -> np.ndarray:
+        return np.clip(-self.offset(x) @ self.gain.T, -limit, limit)
+
+
+def _spread_std(system, rng: np.random.Generator) -> np.ndarray:
+    """Per-coordinate spread of 30 random-control simplified-model rollouts."""
+    D, F, H, u_max = system.state_dim, system.control_dim, system.horizon, system.u_max
+    X0 = system.sample_initial_states(rng, 30)
+    U = rng.uniform(-u_max, u_max, (30, H, F))
+    model = simplified_model(system.simplified_step)
+    xs = np.asarray(_trajectories(model, jnp.asarray(X0), jnp.asarray(U)))
+    return xs.reshape(-1, D).std(0)
+
+
+def _kernel(a: np.ndarray, b: np.ndarray, ls: np.ndarray) -> np.ndarray:
+    """The RBF policy's kernel ``sf^2 exp(-|(a_i - b_j) / ls|^2 / 2)`` between feature rows."""
+    return RBF_SIGNAL_STD**2 * np.exp(-0.5 * (((a[:, None] - b[None]) / ls) ** 2).sum(-1))
+
+
+def _anchoring(fit: _GoalFit, centres: np.ndarray, ls: np.ndarray, n_goal: int, F: int):
+    """The affine map ``t_s -> flat parameters`` for feature-space ``centres`` (M, P), the
+    first ``n_goal`` of them anchored to ``fit``, and lengthscales ``ls`` (P,)."""
+    M = len(centres)
+    Phi = np.linalg.solve(
+        _kernel(centres, centres, ls) + RBF_NOISE_STD**2 * np.eye(M),
+        _kernel(fit.features, centres, ls).T,
+    ).T
+    Pg, Ps = Phi[:, :n_goal], Phi[:, n_goal:]
+    WPg = Pg.T * fit.weights**2
+    solve = np.linalg.solve(WPg @ Pg + 1e-4 * np.eye(n_goal), WPg)
+    a, B = solve @ fit.pre_squash, solve @ Ps
+    log_l = np.tile(np.log(ls), (F, 1))
+    base = np.asarray(ravel_pytree(RBFParams(centres, np.zeros((M, F)), log_l))[0])
+    first = centres.size  # the targets follow the centres in the flat layout
+
+    def assemble(T):
+        T = np.asarray(T, dtype=float).reshape(-1, M - n_goal, F)
+        goal_targets = a[None] - np.einsum("gs,psf->pgf", B, T)
+        out = np.tile(base, (len(T), 1))
+        out[:, first : first + M * F] = np.concatenate([goal_targets, T], 1).reshape(len(T), -1)
+        return out
+
+    return assemble
+
+
+def anchored_cma(
+    system,
+    policy: RBFPolicy,
+    *,
+    seed: int,
+    sigma: float,
+    popsize: int,
+    generations: int,
+    runs: int = 3,
+    n_starts: int = 16,
+    n_check: int = 20,
+    start: np.ndarray | None = None,
+    callback: Callable[[int, float], None] | None = None,
+) -> InitialPolicy:
+    """CMA-ES on the swing-up half of an LQR-anchored RBF policy (module docstring).
+
+    ``runs`` independent CMA-ES runs share ``generations``; each minimises
+    the summed saturating cost averaged over ``n_starts`` fixed initial
+    states (the mean and draws from the initial distribution). Without
+    ``start`` each run draws new spread centres; with ``start`` (flat
+    parameters of ``policy``) every run keeps its centres and lengthscales
+    (their mean over the control outputs) and starts at its spread targets.
+    The result is the run whose policy passes ``system.is_success`` on the
+    simplified model from the mean, then from most of ``n_check`` held-out
+    initial states, then has the lowest cost.
+    """
+    started = time.perf_counter()
+    rng = np.random.default_rng(seed)
+    D, F, M = system.state_dim, system.control_dim, policy.n_centres
+    n_goal = M // 2
+    n_spread = M - n_goal
+    if n_goal < 1:
+        raise ValueError("the anchored search needs at least 2 policy centres")
+    angles = tuple(system.angle_indices)
+    plain = [i for i in range(D) if i not in angles]
+    fit = _GoalFit(system, rng)
+    spread = _spread_std(system, rng)
+    ls = np.concatenate([spread[plain], np.full(2 * len(angles), _ANGLE_LENGTHSCALE)])
+    goal_features = np.asarray(features(jnp.asarray(fit.goal), angles))
+
+    def fresh():
+        """New spread centres and goal centres, and CMA-ES's start ``t_s ~ N(0, I)``."""
+        chosen = np.empty((0, D))
+        while len(chosen) < n_spread:
+            c = spread * rng.standard_normal((4 * n_spread, D))
+            c[:, list(angles)] = rng.uniform(-np.pi, np.pi, (4 * n_spread, len(angles)))
+            f = np.asarray(features(jnp.asarray(c), angles))
+            near_goal = _kernel(f, goal_features[None], ls)[:, 0]
+            chosen = np.vstack([chosen, c[near_goal < _REJECT_KERNEL]])
+        near = fit.goal + _GOAL_CENTRE_STD * rng.standard_normal((n_goal, D))
+        C = np.asarray(features(jnp.asarray(np.vstack([near, chosen[:n_spread]])), angles))
+        return _anchoring(fit, C, ls, n_goal, F), rng.standard_normal(n_spread * F)
+
+    def from_start():
+        """``start``'s centres and lengthscales, and its spread targets."""
+        params = unravel_flat(policy)(jnp.asarray(start))
+        start_ls = np.exp(np.asarray(params.log_lengthscales).mean(0))
+        assemble = _anchoring(fit, np.asarray(params.centres), start_ls, n_goal, F)
+        return assemble, np.asarray(params.targets)[n_goal:].reshape(-1)
+
+    starts = np.vstack([system.init_mean, system.sample_initial_states(rng, n_starts - 1)])
+    checks = np.vstack([system.init_mean, system.sample_initial_states(rng, n_check)])
+    model = simplified_model(system.simplified_step)
+
+    times = system.dt * np.arange(system.horizon + 1)
+    best_key, best_flat = None, None
+    used = evaluations = 0
+    for run in range(runs):
+        assemble, x0 = fresh() if start is None else from_start()
+        budget = (generations - used) // (runs - run)
+        if budget < 1:
+            break
+        result = cmaes(
+            lambda Z, assemble=assemble: sampled_costs(model, system, policy, assemble(Z), starts),
+            x0,
+            sigma=sigma,
+            popsize=popsize,
+            max_generations=budget,
+            seed=int(rng.integers(1, 2**31 - 1)),
+            callback=None if callback is None else lambda g, f, o=used: callback(o + g, f),
+        )
+        used += result.iterations
+        evaluations += result.evaluations
+        flat = assemble(result.x[None])[0]
+        xs, us = (np.asarray(a) for a in rollouts_from(model, policy, flat, checks, system.horizon))
+        ok = [system.is_success(Rollout(xs[i], us[i], times)) for i in range(len(checks))]
+        key = (not ok[0], -float(np.mean(ok[1:])), result.value)
+        if best_key is None or key < best_key:
+            best_key, best_flat = key, flat
+    return finish_search(system, policy, best_flat, started, used, evaluations, runs)
