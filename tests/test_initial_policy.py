@@ -58,24 +58,6 @@ def test_anchored_policy_balances_from_near_the_goal(anchored):
     _assert_balances(system, policy, found.theta)
 
 
-def test_a_search_from_a_policy_keeps_it_and_refits_the_goal_half_to_the_new_model(anchored):
-    """From a policy found on the band-free cart-pole, on the k = 120 band cart-pole: the
-    centres are the policy's, CMA-ES starts at its spread targets (a step size of 1e-9
-    cannot move them further), and the goal half balances on the new model."""
-    system, policy, found = anchored
-    banded = get_system("cartpole-band/k120")
-    again = anchored_cma(
-        banded, policy, seed=4, sigma=1e-9, popsize=8, generations=2, runs=1, start=found.theta
-    )
-    old, new = _unravel(system, policy, found.theta), _unravel(system, policy, again.theta)
-    np.testing.assert_array_equal(new.centres, old.centres)
-    np.testing.assert_array_equal(new.log_lengthscales, old.log_lengthscales)
-    n_goal = policy.n_centres // 2
-    np.testing.assert_allclose(new.targets[n_goal:], old.targets[n_goal:], atol=1e-6)
-    assert np.abs(np.asarray(new.targets[:n_goal] - old.targets[:n_goal])).max() > 1e-3
-    _assert_balances(banded, policy, again.theta)
-
-
 def test_anchored_policy_is_near_zero_at_the_goal(anchored):
     system, policy, found = anchored
     _, unravel = jax.flatten_util.ravel_pytree(
@@ -145,13 +127,14 @@ def test_sampled_costs_average_rollouts_written_out_step_by_step():
     _, unravel = jax.flatten_util.ravel_pytree(inits[0])
     starts = np.random.default_rng(0).normal(system.init_mean, 0.3, (5, system.state_dim))
     got = sampled_costs(simplified_model(system.simplified_step), system, policy, flats, starts)
+    step = jax.jit(lambda params, x: system.simplified_step(x, policy(params, x)))  # one step
     expected = []
     for flat in flats:
         params, total = unravel(jnp.asarray(flat)), 0.0
         for x0 in starts:
             x, states = jnp.asarray(x0), []
             for _ in range(system.horizon):
-                x = system.simplified_step(x, policy(params, x))
+                x = step(params, x)
                 states.append(np.asarray(x))
             total += float(system.cost_of(np.array(states)).sum())
         expected.append(total / len(starts))

@@ -166,6 +166,8 @@ def test_sampled_replan_runs_the_candidate_with_the_lowest_sampled_cost(tmp_path
     replan = lines[1]["replan"]
     names = ["cma", *(f"continuation_{s:g}" for s in CONTINUATION_SCALES), "replan", "warm"]
     assert list(replan["sampled_costs"]) == names
+    assert 0 < replan["cma_generations"] <= TINY_RESIDUAL["replan_generations"]
+    assert lines[0]["cma_generations"] > TINY_RESIDUAL["replan_generations"]
     assert replan["chosen"] == min(names, key=replan["sampled_costs"].get)
     assert lines[1]["predicted_J"] == replan["J_chosen"]
     parts = ["seconds_lbfgs_warm", "cma_seconds", "seconds_continuation", "seconds_lbfgs_replan",
@@ -189,6 +191,7 @@ def test_correction_options_are_checked_and_older_runs_keep_their_model():
     # config.json files of version 0.1.0 written before each option existed
     old = LearnerConfig.from_dict({"learner": "residual"}).options
     assert (old.correction, old.replan) == ("none", False)
+    assert old.replan_generations == 0  # replanned with the first search's budget
     with_force = LearnerConfig.from_dict({"learner": "residual", "correction": "force"}).options
     assert with_force.held_force
     unheld = LearnerConfig.from_dict({"learner": "residual", "held_force": False}).options

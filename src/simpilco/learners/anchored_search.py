@@ -21,13 +21,6 @@ centres: the RBF policy's pre-squash control at features ``f`` is
                = a - B t_s,
 
 so a candidate ``t_s`` determines the whole policy.
-
-A **fresh** search draws new centres for each of its runs and starts CMA-ES
-at ``t_s ~ N(0, I)``. A search **from a policy** keeps that policy's centres
-and lengthscales, refits ``a`` and ``B`` to the LQR of the model it is given,
-and starts CMA-ES at the policy's own ``t_s``: on a corrected model that
-differs little from the last one, the previous swing-up is a few
-generations from the new optimum.
 """
 
 from __future__ import annotations
@@ -51,7 +44,6 @@ from simpilco.learners.initial_policy import (
     finish_search,
     rollouts_from,
     sampled_costs,
-    unravel_flat,
 )
 from simpilco.learners.optimisers import cmaes
 from simpilco.learners.residual import batched_step
@@ -180,20 +172,17 @@ def anchored_cma(
     runs: int = 3,
     n_starts: int = 16,
     n_check: int = 20,
-    start: np.ndarray | None = None,
     callback: Callable[[int, float], None] | None = None,
 ) -> InitialPolicy:
     """CMA-ES on the swing-up half of an LQR-anchored RBF policy (module docstring).
 
-    ``runs`` independent CMA-ES runs share ``generations``; each minimises
-    the summed saturating cost averaged over ``n_starts`` fixed initial
-    states (the mean and draws from the initial distribution). Without
-    ``start`` each run draws new spread centres; with ``start`` (flat
-    parameters of ``policy``) every run keeps its centres and lengthscales
-    (their mean over the control outputs) and starts at its spread targets.
-    The result is the run whose policy passes ``system.is_success`` on the
-    simplified model from the mean, then from most of ``n_check`` held-out
-    initial states, then has the lowest cost.
+    ``runs`` independent CMA-ES runs (new spread centres each) share
+    ``generations``; each minimises the summed saturating cost averaged
+    over ``n_starts`` fixed initial states (the mean and draws from the
+    initial distribution), from spread targets ``t_s ~ N(0, I)``. The result
+    is the run whose policy passes ``system.is_success`` on the simplified
+    model from the mean, then from most of ``n_check`` held-out initial
+    states, then has the lowest cost.
     """
     started = time.perf_counter()
     rng = np.random.default_rng(seed)
@@ -209,8 +198,8 @@ def anchored_cma(
     ls = np.concatenate([spread[plain], np.full(2 * len(angles), _ANGLE_LENGTHSCALE)])
     goal_features = np.asarray(features(jnp.asarray(fit.goal), angles))
 
-    def fresh():
-        """New spread centres and goal centres, and CMA-ES's start ``t_s ~ N(0, I)``."""
+    def structure():
+        """New spread and goal centres, and the affine map from spread targets to parameters."""
         chosen = np.empty((0, D))
         while len(chosen) < n_spread:
             c = spread * rng.standard_normal((4 * n_spread, D))
@@ -220,14 +209,7 @@ def anchored_cma(
             chosen = np.vstack([chosen, c[near_goal < _REJECT_KERNEL]])
         near = fit.goal + _GOAL_CENTRE_STD * rng.standard_normal((n_goal, D))
         C = np.asarray(features(jnp.asarray(np.vstack([near, chosen[:n_spread]])), angles))
-        return _anchoring(fit, C, ls, n_goal, F), rng.standard_normal(n_spread * F)
-
-    def from_start():
-        """``start``'s centres and lengthscales, and its spread targets."""
-        params = unravel_flat(policy)(jnp.asarray(start))
-        start_ls = np.exp(np.asarray(params.log_lengthscales).mean(0))
-        assemble = _anchoring(fit, np.asarray(params.centres), start_ls, n_goal, F)
-        return assemble, np.asarray(params.targets)[n_goal:].reshape(-1)
+        return _anchoring(fit, C, ls, n_goal, F)
 
     starts = np.vstack([system.init_mean, system.sample_initial_states(rng, n_starts - 1)])
     checks = np.vstack([system.init_mean, system.sample_initial_states(rng, n_check)])
@@ -237,13 +219,13 @@ def anchored_cma(
     best_key, best_flat = None, None
     used = evaluations = 0
     for run in range(runs):
-        assemble, x0 = fresh() if start is None else from_start()
+        assemble = structure()
         budget = (generations - used) // (runs - run)
         if budget < 1:
             break
         result = cmaes(
             lambda Z, assemble=assemble: sampled_costs(model, system, policy, assemble(Z), starts),
-            x0,
+            rng.standard_normal(n_spread * F),
             sigma=sigma,
             popsize=popsize,
             max_generations=budget,

@@ -32,15 +32,8 @@ def anchored(cma: CMAOptions, system) -> bool:
     return cma.anchor and system.goal_state is not None
 
 
-def cma_search(
-    ctx: LearningContext, cma: CMAOptions, system, index: int, start: np.ndarray | None = None
-) -> InitialPolicy:
-    """CMA-ES (sec. 3.3.1) on ``system``'s simplified model, anchored when it has a goal.
-
-    With ``start`` (flat policy parameters) one run starts from that policy
-    (:func:`~simpilco.learners.anchored_search.anchored_cma`); without, the
-    search starts afresh (three anchored runs, or PILCO's initialisation).
-    """
+def cma_search(ctx: LearningContext, cma: CMAOptions, system, index: int) -> InitialPolicy:
+    """CMA-ES (sec. 3.3.1) on ``system``'s simplified model, anchored when it has a goal."""
     options = dict(
         seed=ctx.seed(index, "cma"),
         sigma=cma.sigma,
@@ -49,14 +42,10 @@ def cma_search(
         callback=ctx.progress(CMA_PROGRESS),
     )
     if anchored(cma, system):
-        if start is not None:
-            return anchored_cma(system, ctx.policy, runs=1, start=start, **options)
         return anchored_cma(system, ctx.policy, **options)
-    if start is not None:
-        return plain_cma(system, ctx.policy, ctx.params_from_vector(start), **options)
     seed = ctx.seed(0, "policy-init")
-    initial = ctx.policy.init_params(seed, system.init_mean, system.init_cov)
-    return plain_cma(system, ctx.policy, initial, **options)
+    start = ctx.policy.init_params(seed, system.init_mean, system.init_cov)
+    return plain_cma(system, ctx.policy, start, **options)
 
 
 def refine(

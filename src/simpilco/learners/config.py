@@ -147,7 +147,7 @@ ADDED_LATER: dict[str, Any] = {
     "replan": False,
     "held_force": True,
     "replan_select": "predicted",
-    "replan_start": "fresh",
+    "replan_generations": 0,
 }
 """``residual`` options added after its first runs, with the value that means "as
 before" (an older ``config.json`` without them resumes as it was made)."""

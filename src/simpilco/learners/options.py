@@ -57,8 +57,6 @@ or none."""
 
 REPLAN_SELECTIONS = ("predicted", "sampled")
 """How ``residual``'s replanned search picks the policy to run."""
-REPLAN_STARTS = ("previous", "fresh")
-"""Where ``residual``'s replanned CMA-ES starts: the last policy, or a fresh search."""
 
 
 def option_field(default: Any, help: str, *, low: float | None = None, choices=None):
@@ -153,18 +151,11 @@ class ResidualOptions:
         "corrected model plus the GP's mean among every candidate (sampled)",
         choices=REPLAN_SELECTIONS,
     )
-    replan_start: str = option_field(
-        "previous",
-        "where the replanned CMA-ES starts: one run of replan_generations from the policy "
-        "L-BFGS improved, keeping its centres (previous), or a new search with the first "
-        "policy's budget (fresh)",
-        choices=REPLAN_STARTS,
-    )
     replan_generations: int = option_field(
-        150, "most CMA-ES generations of a replan with replan_start previous", low=1
-    )
-    replan_sigma: float = option_field(
-        0.3, "initial CMA-ES step size of a replan with replan_start previous", low=0.0
+        300,
+        "most CMA-ES generations of each replanned search, over its runs; 0 gives it the first "
+        "search's cma_generations",
+        low=0,
     )
 
 

@@ -3,12 +3,12 @@
 After the first rollout, L-BFGS from the previous policy stayed at
 ``J = 36`` of 40 on the band cart-pole, where a new CMA-ES search on the
 corrected model swung it up (``docs/notes/residual-correction.md``). Each
-iteration therefore also runs CMA-ES on the corrected model and picks one
-of the results. With ``replan_start = "previous"`` that search is one run
-of ``replan_generations`` that starts from the policy L-BFGS improved
-(keeping its centres, the goal half refitted to the corrected model's LQR:
-:func:`~simpilco.learners.anchored_search.anchored_cma`); with ``"fresh"``
-it repeats the first policy's whole search. The choice:
+iteration therefore also searches afresh, with ``replan_generations``
+CMA-ES generations (a third of the first search's by default: on the
+corrected model of ``cartpole-band/k25``, seed 0, 300 generations found a
+policy of cost 6.0 as the full 900 did, in a third of the time; a search
+started from the previous policy instead stayed at 31-37 with 150-300
+generations), and picks one of the results:
 
 * ``replan_select = "predicted"``: the CMA-ES policy refined under the
   corrected model's propagation, then L-BFGS with the GP; the lower
@@ -58,14 +58,9 @@ def replan(
     """
     options = ctx.config.options
     ctx.reporter.update("CMA-ES on the corrected model")
-    if options.replan_start == "previous":
-        cma = dataclasses.replace(
-            options.cma, generations=options.replan_generations, sigma=options.replan_sigma
-        )
-        previous = np.asarray(ravel_pytree(warm.params)[0])
-        found = cma_search(ctx, cma, learned.system, index, start=previous)
-    else:
-        found = cma_search(ctx, options.cma, learned.system, index)
+    budget = options.replan_generations or options.cma.generations
+    cma = dataclasses.replace(options.cma, generations=budget)
+    found = cma_search(ctx, cma, learned.system, index)
     record = {
         "cma_cost": found.cost,
         "cma_generations": found.generations,
