@@ -189,11 +189,8 @@ def _loaded_by(argv):
 _LIGHT = (
     [["--help"], ["--version"]]
     + [[name, "--help"] for name in ("systems", "resume", "plot", "export", "benchmark-report")]
-    + [["simulate", "--help"]]
+    + [["simulate", "--help"], ["benchmark", "--help"]]
 )
-_HEAVY_PACKAGE = {
-    "benchmark": "simpilco.experiments (for its suite names) loads jax, matplotlib and rich",
-}
 
 
 @pytest.mark.parametrize("argv", _LIGHT, ids=" ".join)
@@ -204,11 +201,7 @@ def test_help_loads_nothing_heavy_beyond_the_package_root(argv):
 
 @pytest.mark.parametrize(
     "argv",
-    [*_LIGHT, ["learn", "--help"]]
-    + [
-        pytest.param([name, "--help"], marks=pytest.mark.xfail(strict=True, reason=why))
-        for name, why in _HEAVY_PACKAGE.items()
-    ],
+    [*_LIGHT, ["learn", "--help"]],
     ids=" ".join,
 )
 def test_help_does_not_import_jax(argv):

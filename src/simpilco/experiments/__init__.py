@@ -10,25 +10,27 @@ writes ``results.csv``, ``report.md`` and its figures
 (:mod:`~simpilco.experiments.collect`, :mod:`~simpilco.experiments.statistics`,
 :mod:`~simpilco.experiments.figures`, :mod:`~simpilco.experiments.markdown`).
 The command line is ``simpilco benchmark`` and ``simpilco benchmark-report``.
+
+The names below load on first use (PEP 562): the suites can be listed without
+loading JAX.
 """
 
-from simpilco.experiments.report import write_report
-from simpilco.experiments.runner import run_benchmark
-from simpilco.experiments.settings import BenchmarkSettings, RunSpec
-from simpilco.experiments.suite import SUITES, THESIS, Suite
-from simpilco.experiments.targets import TARGETS, Target, TargetCheck
-from simpilco.experiments.worker import RunOutcome
+from simpilco._lazy import lazy_names
 
-__all__ = [
-    "SUITES",
-    "TARGETS",
-    "THESIS",
-    "BenchmarkSettings",
-    "RunOutcome",
-    "RunSpec",
-    "Suite",
-    "Target",
-    "TargetCheck",
-    "run_benchmark",
-    "write_report",
-]
+_HOMES = {
+    "SUITES": "suite",
+    "TARGETS": "targets",
+    "THESIS": "suite",
+    "BenchmarkSettings": "settings",
+    "RunOutcome": "worker",
+    "RunSpec": "settings",
+    "Suite": "suite",
+    "Target": "targets",
+    "TargetCheck": "targets",
+    "run_benchmark": "runner",
+    "write_report": "report",
+}
+"""Each public name and the module of this package that defines it."""
+
+__all__ = sorted(_HOMES)
+__getattr__, __dir__ = lazy_names(__name__, _HOMES, globals())

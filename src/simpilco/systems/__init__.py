@@ -24,8 +24,7 @@ JAX; every module that computes with JAX switches it to float64 first
 (:mod:`simpilco._x64`).
 """
 
-from importlib import import_module
-
+from simpilco._lazy import lazy_names
 from simpilco.systems.gym_ids import register_envs as _register_envs
 
 _HOMES = {
@@ -47,18 +46,6 @@ _HOMES = {
 """Each public name and the module of this package that defines it."""
 
 __all__ = sorted(_HOMES)
-
-
-def __getattr__(name: str):
-    if name not in _HOMES:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(import_module(f"{__name__}.{_HOMES[name]}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted([*globals(), *_HOMES])
-
+__getattr__, __dir__ = lazy_names(__name__, _HOMES, globals())
 
 _register_envs()
