@@ -140,29 +140,52 @@ def test_corrected_models_of_one_system_differ_only_in_their_traced_weights():
     np.testing.assert_allclose(step(fitted, x, u), expected, rtol=1e-12)
 
 
-def test_residual_iteration_records_the_force_and_the_replanned_search(tmp_path):
-    out = tmp_path / "run"
-    options = {**TINY_RESIDUAL, "confirm_rollouts": 1, "replan_select": "predicted"}
-    learn("pendulum-spring/k100", "residual", 0, out, max_rollouts=2, **options)
+_TINY_RUN = {**TINY_RESIDUAL, "confirm_rollouts": 1, "max_rollouts": 2}
+"""One residual run on ``pendulum-spring/k100``: the CMA-ES start and one replanned iteration."""
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    """The run of :data:`_TINY_RUN` (seed 0, default options: the sampled replan) and its
+    metrics lines, shared by the tests that read it."""
+    out = tmp_path_factory.mktemp("residual") / "run"
+    result = learn("pendulum-spring/k100", "residual", 0, out, **_TINY_RUN)
     lines = [json.loads(s) for s in (out / "metrics.jsonl").read_text().splitlines()]
+    return result, lines
+
+
+def test_residual_run_on_a_tiny_budget(tiny_run):
+    """The loop wiring: CMA-ES start, one residual-GP iteration, the records of both."""
+    result, lines = tiny_run
+    assert [m["kind"] for m in lines] == ["initial", "policy"]
+    assert np.isfinite(lines[1]["predicted_J"]) and lines[1]["n_train"] == 10
+    assert result.summary["learner"] == "residual"
+    with np.load(result.run_dir / "policies" / "policy_001.npz") as z:
+        assert z["predicted_means"].shape == (11, 2)
+
+
+def test_residual_iteration_records_the_force(tiny_run):
+    result, lines = tiny_run
     it = lines[1]
     assert np.asarray(it["correction"]["weights"]).shape == (5, 1)  # [dtheta, u, sin, cos, 1]
+    with np.load(result.run_dir / "policies" / "policy_001.npz") as z:
+        np.testing.assert_allclose(z["correction_weights"], it["correction"]["weights"])
+
+
+@pytest.mark.slow
+def test_predicted_replan_runs_the_lower_predicted_of_the_two_searches(tmp_path):
+    out = tmp_path / "run"
+    learn("pendulum-spring/k100", "residual", 0, out, **{**_TINY_RUN, "replan_select": "predicted"})
+    lines = [json.loads(s) for s in (out / "metrics.jsonl").read_text().splitlines()]
+    it = lines[1]
     assert it["replan"]["chosen"] in ("warm", "replan")
     assert it["predicted_J"] == min(it["replan"]["J_warm"], it["replan"]["J_replan"])
     # the refinement keeps the better of the CMA-ES policy and its L-BFGS result
     assert it["replan"]["refine_J_after"] <= it["replan"]["refine_J_before"]
-    with np.load(out / "policies" / "policy_001.npz") as z:
-        np.testing.assert_allclose(z["correction_weights"], it["correction"]["weights"])
 
 
-def test_sampled_replan_runs_the_candidate_with_the_lowest_sampled_cost(tmp_path):
-    out = tmp_path / "run"
-    options = {
-        **TINY_RESIDUAL,
-        "confirm_rollouts": 1,
-    }  # replan_select left at its default, "sampled"
-    learn("pendulum-spring/k100", "residual", 0, out, max_rollouts=2, **options)
-    lines = [json.loads(s) for s in (out / "metrics.jsonl").read_text().splitlines()]
+def test_sampled_replan_runs_the_candidate_with_the_lowest_sampled_cost(tiny_run):
+    result, lines = tiny_run
     replan = lines[1]["replan"]
     names = ["cma", *(f"continuation_{s:g}" for s in CONTINUATION_SCALES), "replan", "warm"]
     assert list(replan["sampled_costs"]) == names
@@ -175,7 +198,7 @@ def test_sampled_replan_runs_the_candidate_with_the_lowest_sampled_cost(tmp_path
     seconds = [replan[key] for key in parts]
     assert min(seconds) > 0
     assert sum(seconds) <= lines[1]["seconds_policy"]  # the parts of the policy search
-    with np.load(out / "policies" / "policy_001.npz") as z:
+    with np.load(result.run_dir / "policies" / "policy_001.npz") as z:
         assert float(z["predicted_J"]) == replan["J_chosen"]
 
 
@@ -202,23 +225,11 @@ def test_correction_options_are_checked_and_older_runs_keep_their_model():
     assert default.replan_select == "sampled"
 
 
-def test_residual_with_the_force_resumes_to_the_same_result(tmp_path):
+def test_residual_with_the_force_resumes_to_the_same_result(tiny_run, tmp_path):
     """A run stopped after its first rollout and resumed fits the same force and
     runs the same policy as an uninterrupted one."""
-    a = learn(
-        "pendulum-spring/k100",
-        "residual",
-        1,
-        tmp_path / "a",
-        **{**TINY_RESIDUAL, "max_rollouts": 2},
-    )
-    learn(
-        "pendulum-spring/k100",
-        "residual",
-        1,
-        tmp_path / "b",
-        **{**TINY_RESIDUAL, "max_rollouts": 1},
-    )
+    a, _ = tiny_run
+    learn("pendulum-spring/k100", "residual", 0, tmp_path / "b", **{**_TINY_RUN, "max_rollouts": 1})
     b = resume(tmp_path / "b", quiet=True, max_rollouts=2)
     name = "policies/policy_001.npz"
     with np.load(a.run_dir / name) as x, np.load(b.run_dir / name) as y:

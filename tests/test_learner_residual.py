@@ -9,7 +9,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from tiny_budgets import TINY_RESIDUAL
 
 from simpilco.engine import dynamics_features
 from simpilco.engine.gp import fit_gp
@@ -52,18 +51,6 @@ def test_training_targets_are_the_simplified_models_one_step_errors():
     # x'_obs - f(x_obs) = n' + f(x) - f(x + n) ~ n' - A n: a few noise std (0.01)
     assert noise_only.shape == (exact.horizon, 2)
     assert np.abs(noise_only).max() < 10.0 * exact.config.noise_std
-
-
-def test_residual_run_on_a_tiny_budget(tmp_path):
-    """The loop wiring: CMA-ES start, one residual-GP iteration, the records of both."""
-    result = learn("pendulum-spring/k100", "residual", 0, tmp_path / "run", max_rollouts=2, **{
-        **TINY_RESIDUAL, "confirm_rollouts": 1})  # fmt: skip
-    lines = [json.loads(s) for s in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
-    assert [m["kind"] for m in lines] == ["initial", "policy"]
-    assert np.isfinite(lines[1]["predicted_J"]) and lines[1]["n_train"] == 10
-    assert result.summary["learner"] == "residual"
-    with np.load(tmp_path / "run" / "policies" / "policy_001.npz") as z:
-        assert z["predicted_means"].shape == (11, 2)
 
 
 @pytest.mark.slow

@@ -25,6 +25,7 @@ from simpilco.errors import ConfigError
 from simpilco.learners import LearnerConfig, learn, open_run, resume
 from simpilco.learners.loop import run_centres
 from simpilco.learners.model_fit import gp_padding
+from simpilco.runs import read_run, to_json
 from simpilco.systems import System, get_system
 
 TINY_CLI = ["--set", "duration=1.0", *BUDGET_ARGS]
@@ -93,6 +94,20 @@ def test_difference_run_writes_every_record(tmp_path):
         assert lines[1]["coverage_2sigma"] == pytest.approx(inside[1:].mean())
     assert (out / "figures" / "learning_curve.png").is_file()
     assert (out / "figures" / "rollout_000.png").is_file()
+
+
+def test_every_line_a_learning_run_writes_round_trips(tmp_path):
+    """Read back by the run format's records, every file a run wrote is the same text
+    (in the module of the other learning runs, whose compiled programs it shares)."""
+    result = learn("pendulum-spring/k100", "difference", 0, tmp_path / "run", max_rollouts=2,
+                   **TINY_CMA)  # fmt: skip
+    record = read_run(result.run_dir)
+    text = (Path(result.run_dir) / "metrics.jsonl").read_text()
+    assert "".join(to_json(m.to_json(), indent=None) + "\n" for m in record.metrics) == text
+    assert [m.kind for m in record.metrics] == ["initial", "policy"]
+    assert record.metrics[1].predicted_cost is not None
+    summary_text = (Path(result.run_dir) / "summary.json").read_text()
+    assert to_json(record.summary.to_json()) == summary_text
 
 
 def test_same_seed_same_results(tmp_path):
@@ -218,9 +233,9 @@ def test_resume_of_a_run_made_before_the_defaults_were_recorded_keeps_its_policy
         assert saved["centres"].shape[0] == 4
     # a difference run with only its initial rollout: the size comes from reference.npz
     out = tmp_path / "difference"
-    learn("cartpole", "difference", 2, out, max_rollouts=1, **TINY_CMA)
+    learn("pendulum-spring/k100", "difference", 2, out, max_rollouts=1, **TINY_CMA)
     _as_if_made_before_n_centres_was_recorded(out)
-    assert run_centres(open_run(out), get_system("cartpole")) == 4
+    assert run_centres(open_run(out), get_system("pendulum-spring/k100")) == 4
 
 
 # The CLI in a child process whose policy optimisation sleeps 0.5 s per evaluation

@@ -8,9 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tiny_budgets import TINY
 
-from simpilco.learners import LearnerConfig, learn
+from simpilco.learners import LearnerConfig
 from simpilco.learners.loop import summarise
 from simpilco.runs import (
     MetricsLine,
@@ -133,18 +132,6 @@ def test_open_rebuilds_the_config_with_the_parser_given(tmp_path):
     (run.path / "config.json").write_text('{"format": "other"}')
     with pytest.raises(RunDirectoryError, match="not a simpilco run configuration"):
         read_run(run.path)
-
-
-def test_every_line_a_learning_run_writes_round_trips(tmp_path):
-    result = learn("pendulum-spring/k100", "difference", 0, tmp_path / "run", max_rollouts=2,
-                   **TINY)  # fmt: skip
-    record = read_run(result.run_dir)
-    text = (Path(result.run_dir) / "metrics.jsonl").read_text()
-    assert "".join(to_json(m.to_json(), indent=None) + "\n" for m in record.metrics) == text
-    assert [m.kind for m in record.metrics] == ["initial", "policy"]
-    assert record.metrics[1].predicted_cost is not None
-    summary_text = (Path(result.run_dir) / "summary.json").read_text()
-    assert to_json(record.summary.to_json()) == summary_text
 
 
 def test_band_coverage_is_the_share_of_states_inside_the_predicted_band_by_monte_carlo():
