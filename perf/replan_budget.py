@@ -1,0 +1,76 @@
+"""How many generations does ``residual``'s replanned CMA-ES need? Prints JSON.
+
+Reads a ``residual`` run directory that has at least one policy iteration:
+the force fitted there (``policies/policy_001.npz``) gives the corrected
+model of that iteration, and the run's seed gives the replan's CMA-ES seed.
+On that model it runs the anchored search
+(:func:`~simpilco.learners.anchored_search.anchored_cma`) once per
+``--budgets`` entry, ``GENERATIONS[xRUNS]`` (``300x3``: 300 generations over
+3 runs, the default replan), one after the other in this process, and
+reports each search's simplified-model cost from the mean start, its
+generations and its seconds (the first entry includes the compilation).
+
+Usage::
+
+    .venv/bin/python perf/replan_budget.py RUN_DIR
+    .venv/bin/python perf/replan_budget.py RUN_DIR --budgets 900x3,300x3,300x1,150x1
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+from _output import print_results
+
+import simpilco.engine  # noqa: F401  (float64)
+from simpilco.engine import RBFPolicy
+from simpilco.learners.anchored_search import anchored_cma
+from simpilco.learners.context import derived_seed
+from simpilco.learners.correction import CorrectedSystem
+from simpilco.systems import get_system
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run_dir", type=Path)
+    parser.add_argument("--budgets", default="900x3,300x3,300x1,150x1")
+    args = parser.parse_args()
+    config = json.loads((args.run_dir / "config.json").read_text())
+    learner = config["learner"]
+    system = get_system(learner["system"], **learner.get("system_overrides", {}))
+    with np.load(args.run_dir / "policies" / "policy_001.npz") as saved:
+        weights = saved["correction_weights"]
+        centres = saved["centres"].shape[0]
+    corrected = CorrectedSystem(system, weights, learner.get("held_force", False))
+    policy = RBFPolicy.for_system(system, centres)
+    seed = derived_seed(learner["seed"], 1, "cma")
+    searches = []
+    for budget in args.budgets.split(","):
+        generations, _, runs = budget.partition("x")
+        clock = time.perf_counter()
+        found = anchored_cma(
+            corrected,
+            policy,
+            seed=seed,
+            sigma=learner.get("cma_sigma", 1.0),
+            popsize=learner.get("cma_popsize", 40),
+            generations=int(generations),
+            runs=int(runs or 3),
+        )
+        searches.append(
+            {
+                "budget": budget,
+                "cost": found.cost,
+                "generations": found.generations,
+                "seconds": time.perf_counter() - clock,
+            }
+        )
+    print_results({"run_dir": str(args.run_dir), "system": system.name, "searches": searches})
+
+
+if __name__ == "__main__":
+    main()
