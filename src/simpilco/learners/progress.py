@@ -74,7 +74,8 @@ class Reporter:
     def end(self) -> float:
         """Stop the spinner; returns the stage's seconds.
 
-        A stage that compiled for a second or more logs what it compiled.
+        A stage that compiled for a second or more logs what it compiled (JAX's
+        compile event also covers a program read from the persistent cache).
         """
         self._beat()
         if self._status is not None:
@@ -85,8 +86,8 @@ class Reporter:
             slowest = sorted(self._compiled, key=lambda c: -c[1])[:3]
             names = ", ".join(f"{name} {s:.1f} s" for name, s in slowest)
             self.console.log(
-                f"{self._stage}: compiled {len(self._compiled)} program(s) in {total:.1f} s "
-                f"({names})"
+                f"{self._stage}: compiled or read from the cache {len(self._compiled)} "
+                f"program(s) in {total:.1f} s ({names})"
             )
         self._compiled = []
         return time.perf_counter() - self._started
