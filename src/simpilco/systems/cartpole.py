@@ -133,7 +133,7 @@ def cost(cfg: CartPoleBandConfig) -> CostSpec:
 
 
 CARTPOLE = Physics(
-    family="cartpole-band",
+    family=CartPoleBandConfig.family,
     state_names=("x [m]", "dx [m/s]", "dtheta [rad/s]", "theta [rad]"),
     control_names=("force [N]",),
     angle_indices=(3,),

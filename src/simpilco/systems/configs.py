@@ -18,8 +18,20 @@ from simpilco.systems import validate as v
 __all__ = ["CartPoleBandConfig", "Config", "PendulumSpringConfig"]
 
 
+class _Timing:
+    """What both configurations derive from their ``duration`` and ``dt`` fields."""
+
+    duration: float
+    dt: float
+
+    @property
+    def horizon(self) -> int:
+        """Control periods per rollout, ``round(duration / dt)``."""
+        return round(self.duration / self.dt)
+
+
 @dataclass(frozen=True)
-class PendulumSpringConfig:
+class PendulumSpringConfig(_Timing):
     """Every parameter of the (spring) pendulum. Defaults: PILCO's pendulum, no spring.
 
     Attributes:
@@ -58,12 +70,7 @@ class PendulumSpringConfig:
     PHYSICAL_FIELDS: ClassVar[tuple[str, ...]] = ("m", "l", "b", "g", "delta")
     """Fields a simplified model may get wrong (:attr:`System.model_error`)."""
     family: ClassVar[str] = "pendulum-spring"
-    """The physics family: the ``family`` of its :class:`~simpilco.systems.spec.Physics`."""
-
-    @property
-    def horizon(self) -> int:
-        """Control periods per rollout, ``round(duration / dt)``."""
-        return round(self.duration / self.dt)
+    """The physics family's name, which its :class:`~simpilco.systems.spec.Physics` takes."""
 
     def __post_init__(self) -> None:
         v.check_real(self, "m", "mass m", gt=0.0)
@@ -75,7 +82,7 @@ class PendulumSpringConfig:
 
 
 @dataclass(frozen=True)
-class CartPoleBandConfig:
+class CartPoleBandConfig(_Timing):
     """Every parameter of the (band) cart-pole. Defaults: PILCO's cart-pole, no band.
 
     Attributes:
@@ -113,12 +120,7 @@ class CartPoleBandConfig:
     PHYSICAL_FIELDS: ClassVar[tuple[str, ...]] = ("m_cart", "m_pole", "l", "b", "g")
     """Fields a simplified model may get wrong (:attr:`System.model_error`)."""
     family: ClassVar[str] = "cartpole-band"
-    """The physics family: the ``family`` of its :class:`~simpilco.systems.spec.Physics`."""
-
-    @property
-    def horizon(self) -> int:
-        """Control periods per rollout, ``round(duration / dt)``."""
-        return round(self.duration / self.dt)
+    """The physics family's name, which its :class:`~simpilco.systems.spec.Physics` takes."""
 
     def __post_init__(self) -> None:
         v.check_real(self, "m_cart", "cart mass m_cart", gt=0.0)

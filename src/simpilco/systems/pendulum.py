@@ -131,7 +131,7 @@ def cost(cfg: PendulumSpringConfig) -> CostSpec:
 
 
 PENDULUM = Physics(
-    family="pendulum-spring",
+    family=PendulumSpringConfig.family,
     state_names=("dphi [rad/s]", "phi [rad]"),
     control_names=("torque [N m]",),
     angle_indices=(1,),
