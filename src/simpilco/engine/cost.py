@@ -19,8 +19,10 @@ moment-matched by :func:`~simpilco.engine.trig.augment_angles`, as PILCO does.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import partial
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 
 from simpilco.engine.trig import augment_angles
@@ -72,10 +74,14 @@ def expected_cost(
 
 
 def cost(c: SaturatingCost, states: jnp.ndarray, angles: Sequence[int]) -> jnp.ndarray:
-    """Cost of deterministic states ``(..., D)``."""
-    angles = tuple(angles)
+    """Cost of deterministic states ``(..., D)`` (one compiled program per shape and ``angles``)."""
+    return _cost(c, jnp.asarray(states), tuple(angles))
+
+
+@partial(jax.jit, static_argnums=2)
+def _cost(c: SaturatingCost, states: jnp.ndarray, angles: tuple[int, ...]) -> jnp.ndarray:
     if angles:
-        a = states[..., jnp.array(angles)]
+        a = states[..., list(angles)]
         z = jnp.concatenate([states, jnp.sin(a), jnp.cos(a)], axis=-1)
     else:
         z = states

@@ -67,6 +67,11 @@ class Policy(Protocol):
         parameters."""
         ...
 
+    def control_prepared(self, prepared: Any, state: jnp.ndarray) -> jnp.ndarray:
+        """The control ``(F,)`` at a deterministic state ``(D,)`` for :meth:`prepare`-d
+        parameters (a rollout prepares once and calls this at every step)."""
+        ...
+
 
 def squash(z: jnp.ndarray, u_max: float) -> jnp.ndarray:
     """``u_max (9 sin z + sin 3z) / 8`` (thesis eq. 4.2)."""
@@ -175,16 +180,23 @@ class RBFPolicy(_Policy):
 
     def pre_squash(self, params: RBFParams, state: jnp.ndarray) -> jnp.ndarray:
         """Pre-squash control ``g(f(x))`` at a deterministic state ``(D,)``."""
+        return self._pre_squash_prepared(self.prepare(params), state)
+
+    def _pre_squash_prepared(self, prepared: RBFParams, state: jnp.ndarray) -> jnp.ndarray:
+        """``g(f(x)) = sum_i k(f(x), c_i) beta_i`` with ``beta = prepared.targets`` (N, F)."""
         f = features(state, self.angle_indices)
-        diff = (params.centres[None, :, :] - f[None, None, :]) * jnp.exp(-params.log_lengthscales)[
-            :, None, :
-        ]
+        scale = jnp.exp(-prepared.log_lengthscales)[:, None, :]
+        diff = (prepared.centres[None, :, :] - f[None, None, :]) * scale
         k = RBF_SIGNAL_STD**2 * jnp.exp(-0.5 * (diff * diff).sum(-1))  # (F, N)
-        return (k * _rbf_beta(params)).sum(1)
+        return (k * prepared.targets.T).sum(1)
 
     def __call__(self, params: RBFParams, state: jnp.ndarray) -> jnp.ndarray:
         """Control ``(F,)`` at a deterministic state ``(D,)``."""
-        return squash(self.pre_squash(params, state), self.u_max)
+        return self.control_prepared(self.prepare(params), state)
+
+    def control_prepared(self, prepared: RBFParams, state: jnp.ndarray) -> jnp.ndarray:
+        """:meth:`__call__` for parameters from :meth:`prepare` (no ``N x N`` solve)."""
+        return squash(self._pre_squash_prepared(prepared, state), self.u_max)
 
     def prepare(self, params: RBFParams) -> RBFParams:
         """Parameters with the targets replaced by the weights ``beta`` (``(N, F)``).
@@ -234,6 +246,10 @@ class LinearPolicy(_Policy):
     def prepare(self, params: LinearParams) -> LinearParams:
         """Nothing to precompute for a linear policy."""
         return params
+
+    def control_prepared(self, prepared: LinearParams, state: jnp.ndarray) -> jnp.ndarray:
+        """Same as :meth:`__call__`."""
+        return self(prepared, state)
 
     def moments_prepared(self, prepared: LinearParams, mean, cov) -> MomentMatch:
         """Same as :meth:`moments`."""

@@ -21,7 +21,9 @@ App. A.1) and the moments of the sine squashing ``gSin``
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import partial
 
+import jax
 import jax.numpy as jnp
 
 from simpilco.engine.gaussian import MomentMatch, select, symmetrise
@@ -118,11 +120,19 @@ def feature_moments(mean: jnp.ndarray, cov: jnp.ndarray, angles: Sequence[int]) 
 
 
 def features(x: jnp.ndarray, angles: Sequence[int]) -> jnp.ndarray:
-    """Deterministic features ``[x without angles, sin, cos]`` of points ``x`` (``(..., D)``)."""
-    angles = tuple(angles)
+    """Deterministic features ``[x without angles, sin, cos]`` of points ``x`` (``(..., D)``).
+
+    One compiled program per shape and ``angles``, so that a call on NumPy
+    arrays outside a trace is one dispatch, not one compilation per operation.
+    """
+    return _features(jnp.asarray(x), tuple(angles))
+
+
+@partial(jax.jit, static_argnums=1)
+def _features(x: jnp.ndarray, angles: tuple[int, ...]) -> jnp.ndarray:
     D = x.shape[-1]
     if not angles:
         return x
-    a = x[..., jnp.array(angles)]
+    a = x[..., list(angles)]
     z = jnp.concatenate([x, jnp.sin(a), jnp.cos(a)], axis=-1)
-    return z[..., jnp.array(feature_indices(D, angles))]
+    return z[..., list(feature_indices(D, angles))]

@@ -72,6 +72,12 @@ def _jacobians(model, x, u):
     return jax.jacobian(model, argnums=(0, 1))(x, u)
 
 
+@partial(jax.jit, static_argnums=2)
+def _cost_hessian(saturating: SaturatingCost, x, angles: tuple[int, ...]):
+    """The Hessian of the saturating cost at the state ``x`` (D,)."""
+    return jax.hessian(lambda x: cost(saturating, x[None], angles)[0])(x)
+
+
 @jax.jit
 def _trajectories(model, x0s, controls):
     """States ``(N, H+1, D)`` of the model from ``x0s`` (N, D) under ``controls`` (N, H, F)."""
@@ -89,7 +95,7 @@ class _GoalFit:
         goal, model = jnp.asarray(self.goal), simplified_model(system.simplified_step)
         A, B = (np.asarray(j) for j in _jacobians(model, goal, jnp.zeros(F)))
         sat = SaturatingCost.from_spec(system.cost)
-        Q = np.asarray(jax.hessian(lambda x: cost(sat, x[None], tuple(self.angles))[0])(goal))
+        Q = np.asarray(_cost_hessian(sat, goal, tuple(self.angles)))
         Q = 0.5 * (Q + Q.T) + 1e-6 * np.eye(D)
         R = _LQR_R * np.eye(F)
         P = scipy.linalg.solve_discrete_are(A, B, Q, R)

@@ -74,8 +74,10 @@ def simplified_rollout(system, policy: RBFPolicy, params: RBFParams, x0):
 def _rollout(model, policy, params, x0, horizon: int):
     """:func:`simplified_rollout` of the one-step model ``model(x, u)``."""
 
+    prepared = policy.prepare(params)  # the RBF weights, once per rollout
+
     def body(x, _):
-        u = policy(params, x)
+        u = policy.control_prepared(prepared, x)
         nxt = model(x, u)
         return nxt, (nxt, u)
 
