@@ -3,14 +3,20 @@
 Importing :mod:`simpilco.engine` here switches JAX to float64 before any
 test module touches jax, whatever the collection order.
 
-The tests run with JAX's persistent compilation cache off
-(``SIMPILCO_JAX_CACHE=off``, inherited by the worker processes they start),
-and each module's compiled programs are freed when it ends. On 2026-12-13 the
-cold-cache suite crashed inside XLA at the same test three times (abort in
-the cache's read, abort in its write, then a segmentation fault in the
-compiler with the cache off); with both measures it passed (408 tests). The
-likeliest cause, not proven, is the number of programs kept in one process
-(vm.max_map_count is 65530 here).
+Each test process (an xdist worker) gives JAX's persistent compilation cache
+a folder of its own, new for the session (``SIMPILCO_JAX_CACHE``, inherited
+by the child processes its tests start): a program that one test module, a
+command-line run in a child process or a Ray worker compiled is read back
+when another compiles it again, and nothing outside the session is read, so
+every run of the suite starts cold. The user's cache (``~/.cache/simpilco``)
+is never touched.
+
+Each module's compiled programs are freed when it ends. On 2026-12-13 the
+suite, then run in one process, crashed inside XLA at the same test three
+times (abort in the cache's read, abort in its write, then a segmentation
+fault in the compiler with the cache off), and passed with the programs
+freed per module; the likeliest cause, not proven, is the number of
+programs kept in one process (vm.max_map_count is 65530 here).
 """
 
 import os
@@ -19,12 +25,14 @@ import jax
 import pytest
 
 import simpilco.engine  # noqa: F401
+from simpilco.learners.cache import enable_compilation_cache
 
 
 @pytest.fixture(autouse=True, scope="session")
-def _no_compilation_cache():
+def _session_compilation_cache(tmp_path_factory):
     previous = os.environ.get("SIMPILCO_JAX_CACHE")
-    os.environ["SIMPILCO_JAX_CACHE"] = "off"
+    os.environ["SIMPILCO_JAX_CACHE"] = str(tmp_path_factory.mktemp("jax-cache"))
+    enable_compilation_cache()
     yield
     if previous is None:
         os.environ.pop("SIMPILCO_JAX_CACHE")
@@ -36,10 +44,10 @@ def _no_compilation_cache():
 def _fresh_jax_caches():
     """Free the programs each test module compiled once it is done.
 
-    The whole suite runs in one process; with every program kept the XLA
-    compiler crashed (segmentation fault, abort) late in the suite. Then the
-    residual learner still compiled anew for each fitted force; since commit
-    815e3b3 (2026-12-13) the force is traced data, but the measure stays.
+    With every program kept in one process the XLA compiler crashed
+    (segmentation fault, abort) late in the suite. Then the residual learner
+    still compiled anew for each fitted force; since commit 815e3b3
+    (2026-12-13) the force is traced data, but the measure stays.
     """
     yield
     jax.clear_caches()

@@ -62,10 +62,18 @@ def test_gp_padding_rounds_up_to_whole_rollouts_then_coarser():
         assert n <= padded <= n + max(40, n // 8 + 80)
 
 
-def test_difference_run_writes_every_record(tmp_path):
-    out = tmp_path / "run"
-    result = learn("pendulum-spring/k100", "difference", 0, out, max_rollouts=2, **{
+@pytest.fixture(scope="module")
+def difference_run(tmp_path_factory):
+    """A two-rollout ``difference`` run on ``pendulum-spring/k100`` with its figures, shared by
+    the tests that read what it wrote."""
+    out = tmp_path_factory.mktemp("difference") / "run"
+    return learn("pendulum-spring/k100", "difference", 0, out, max_rollouts=2, **{
         **TINY_CMA, "plots": True})  # fmt: skip
+
+
+def test_difference_run_writes_every_record(difference_run):
+    result = difference_run
+    out = Path(result.run_dir)
     assert (out / "config.json").is_file()
     config = json.loads((out / "config.json").read_text())
     assert config["learner"]["learner"] == "difference"
@@ -96,11 +104,9 @@ def test_difference_run_writes_every_record(tmp_path):
     assert (out / "figures" / "rollout_000.png").is_file()
 
 
-def test_every_line_a_learning_run_writes_round_trips(tmp_path):
-    """Read back by the run format's records, every file a run wrote is the same text
-    (in the module of the other learning runs, whose compiled programs it shares)."""
-    result = learn("pendulum-spring/k100", "difference", 0, tmp_path / "run", max_rollouts=2,
-                   **TINY_CMA)  # fmt: skip
+def test_every_line_a_learning_run_writes_round_trips(difference_run):
+    """Read back by the run format's records, every file a run wrote is the same text."""
+    result = difference_run
     record = read_run(result.run_dir)
     text = (Path(result.run_dir) / "metrics.jsonl").read_text()
     assert "".join(to_json(m.to_json(), indent=None) + "\n" for m in record.metrics) == text
@@ -185,7 +191,7 @@ def test_sparse_gp_takes_over_past_the_inducing_size(tmp_path, monkeypatch):
 
 def test_difference_with_reference_inputs_trains_on_them(tmp_path, monkeypatch):
     """``reference_inputs``: the GP's inputs are the thesis' (dtheta, sin, cos, u
-    for the pendulum) followed by the reference state's features; the
+    for the spring pendulum) followed by the reference state's features; the
     propagation is told so. Other learners refuse the option."""
     import simpilco.learners.model_fit as model_fit
 
@@ -198,7 +204,8 @@ def test_difference_with_reference_inputs_trains_on_them(tmp_path, monkeypatch):
 
     monkeypatch.setattr(model_fit, "fit_gp", recording)
     out = tmp_path / "run"
-    learn("pendulum", "difference", 2, out, max_rollouts=2, reference_inputs=True, **TINY_CMA)
+    learn("pendulum-spring/k100", "difference", 2, out, max_rollouts=2, reference_inputs=True,
+          **TINY_CMA)  # fmt: skip
     assert widths == [4 + 3]
     assert open_run(out).config.options.reference_inputs is True
     with pytest.raises(ConfigError, match="reference_inputs applies to the difference learner"):
@@ -210,7 +217,9 @@ def test_a_new_run_records_the_defaults_it_resolved(tmp_path):
     config.json holds the numbers, so a later change of defaults cannot
     change what a resumed run is."""
     tiny = {**TINY, "n_centres": 0, "policy_iterations": 0}
-    result = learn("pendulum", "pilco", 1, tmp_path / "run", max_rollouts=2, **tiny)
+    result = learn(
+        "pendulum", "pilco", 1, tmp_path / "run", max_rollouts=2, should_stop=lambda: True, **tiny
+    )  # stopped before its first rollout: config.json is written first
     config = open_run(result.run_dir).config
     assert (config.n_centres, config.policy_iterations) == (20, 100)
 
