@@ -231,7 +231,7 @@ class _Spec:
 _ALL = ("pilco", "difference", "residual")
 _STAND_IN = (
     _Spec("max_rollouts", int, 15, "budget of real rollouts", _ALL),
-    _Spec("confirm_rollouts", int, 0, "iterations after the first success", _ALL),
+    _Spec("confirm_rollouts", int, 1, "iterations after the first success", _ALL),
     _Spec("n_centres", int, 0, "RBF centres of the policy; 0 = automatic", _ALL),
     _Spec("cma_sigma", float, 1.0, "initial CMA-ES step size", ("difference", "residual")),
     _Spec("cma_anchor", bool, True, "anchor half the centres at 100 %", ("difference", "residual")),

@@ -52,14 +52,15 @@ def fake_run(
     **options,
 ) -> None:
     """A run directory as a real run leaves it, with made-up rollouts, predictions and metrics;
-    ``options`` are further LearnerConfig fields."""
+    ``options`` are further LearnerConfig fields (by default the run stops at its first
+    success: ``confirm_rollouts = 0``)."""
     system = get_system(system_name)
     config = LearnerConfig.build(
         learner,
         system=system_name,
         seed=seed,
         max_rollouts=max_rollouts,
-        **options,
+        **{"confirm_rollouts": 0, **options},
     )
     document = {"name": system_name, "config": {}, "model_error": dict(system.model_error)}
     run = RunDirectory.create(path, config, document)
@@ -136,6 +137,8 @@ def test_thesis_suite_has_every_configuration_with_its_budget(tmp_path):
     assert {r.max_rollouts for r in runs if r.system.startswith("pendulum")} == {15}
     assert {r.max_rollouts for r in runs if r.system.startswith("cartpole")} == {25}
     assert all(r.options["plots"] is False for r in runs)
+    # the thesis counts rollouts and time to the first success: no confirming rollout
+    assert all(r.options["confirm_rollouts"] == 0 for r in runs)
     first = runs[0]
     assert Path(first.path) == tmp_path / "b" / "runs" / "pilco" / "pendulum-spring/k100" / "seed0"
     assert "--seeds 3" in settings.command() and "--workers 2" in settings.command()

@@ -23,7 +23,7 @@ from tiny_budgets import BUDGET_ARGS, TINY, TINY_CMA
 from simpilco.cli import main
 from simpilco.errors import ConfigError
 from simpilco.learners import LearnerConfig, learn, open_run, resume
-from simpilco.learners.loop import run_centres
+from simpilco.learners.loop import run_centres, run_state
 from simpilco.learners.model_fit import gp_padding
 from simpilco.runs import read_run, to_json
 from simpilco.systems import System, get_system
@@ -222,6 +222,17 @@ def test_a_new_run_records_the_defaults_it_resolved(tmp_path):
     )  # stopped before its first rollout: config.json is written first
     config = open_run(result.run_dir).config
     assert (config.n_centres, config.policy_iterations) == (20, 100)
+
+
+def test_a_first_success_is_confirmed_by_one_learning_iteration_by_default():
+    """By default a run that succeeds at once still trains its model on that rollout and runs
+    the improved policy once more; ``confirm_rollouts = 0`` stops at the first success."""
+    first_success = [{"rollout": 0, "success": True}]
+    assert run_state(LearnerConfig(), first_success) == "running"
+    assert run_state(LearnerConfig(), [*first_success, {"rollout": 1, "success": True}]) == (
+        "finished"
+    )
+    assert run_state(LearnerConfig(confirm_rollouts=0), first_success) == "finished"
 
 
 def _as_if_made_before_n_centres_was_recorded(run_dir: Path) -> None:

@@ -115,24 +115,33 @@ class Suite:
     options: dict[str, Any] = field(default_factory=dict)
 
 
+UNTIL_SUCCESS: dict[str, Any] = {"confirm_rollouts": 0}
+"""The option of the suites that compare rollouts and time to the first success with the
+thesis' tables (a learning run's default confirms a success with one more rollout)."""
+
 SUITES: dict[str, Suite] = {
     "thesis": Suite(
         "thesis",
         tuple(THESIS),
-        "the thesis' chapter 4: every spring pendulum and band cart-pole, default settings",
+        "the thesis' chapter 4: every spring pendulum and band cart-pole, default settings, "
+        "each run stopping at its first success",
+        options=UNTIL_SUCCESS,
     ),
     "mismatch": Suite(
         "mismatch",
         ("pendulum-mismatch/k100", "cartpole-mismatch/k25"),
         "model mismatch: the thesis' k100 pendulum and k25 cart-pole, whose simplified models "
-        "also have masses and lengths 25-30 % off and no friction, default settings",
+        "also have masses and lengths 25-30 % off and no friction, default settings, each run "
+        "stopping at its first success",
+        options=UNTIL_SUCCESS,
     ),
     "baselines": Suite(
         "baselines",
         ("pendulum", "cartpole"),
         "PILCO's pendulum and cart-pole swing-ups (k = 0), learned by pilco, for comparison "
-        "with published PILCO results",
+        "with published PILCO results, each run stopping at its first success",
         learners=("pilco",),
+        options=UNTIL_SUCCESS,
     ),
     "quick": Suite(
         "quick",

@@ -48,7 +48,10 @@ class LearnerConfig:
     seed: int = option_field(0, "seeds every random choice of the run", low=0)
     max_rollouts: int = option_field(15, "budget of real rollouts, initial ones included", low=1)
     confirm_rollouts: int = option_field(
-        0, "further learning iterations after the first success, to check that it holds", low=0
+        1,
+        "further learning iterations after the first success, to check that it holds "
+        "(the first learns from the successful rollout); 0 stops at the first success",
+        low=0,
     )
     n_centres: int = option_field(
         0,
