@@ -1,0 +1,100 @@
+"""Cost of one CMA-ES generation on the simplified model, and of the search's start.
+
+Prints one JSON object with, per configuration, the median milliseconds of
+scoring one population (40 policies, each on deterministic rollouts from 16
+initial states, :func:`~simpilco.learners.initial_policy.sampled_costs`)
+after the search's start has compiled it, and that start: the programs
+compiled and the seconds until the first generation has been scored
+(:func:`~simpilco.learners.anchored_search.anchored_cma` with a 3-generation
+budget).
+
+Usage::
+
+    .venv/bin/python perf/cma_generation.py
+    .venv/bin/python perf/cma_generation.py --systems cartpole-band/k25 --repeats 20
+
+Run it alone on the machine, with ``SIMPILCO_JAX_CACHE=off`` or a fresh
+folder, so that the first call compiles.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import jax
+import numpy as np
+from _output import print_results
+from jax.flatten_util import ravel_pytree
+
+from simpilco.engine import RBFPolicy
+from simpilco.engine.residual import simplified_model
+from simpilco.learners.anchored_search import anchored_cma
+from simpilco.learners.compile_watch import COMPILE_EVENT
+from simpilco.learners.initial_policy import sampled_costs
+from simpilco.systems import get_system
+
+
+def centres(system) -> int:
+    """``residual``'s default policy size: 100 centres on a cart-pole, 20 otherwise."""
+    return 100 if system.state_dim == 4 else 20
+
+
+def generation_ms(name: str, repeats: int) -> dict:
+    system = get_system(name)
+    policy = RBFPolicy.for_system(system, centres(system))
+    rng = np.random.default_rng(0)
+    start = policy.init_params(0, system.init_mean, np.eye(system.state_dim))
+    flat = np.asarray(ravel_pytree(start)[0])
+    flats = flat + 0.3 * rng.standard_normal((40, flat.size))
+    starts = np.vstack([system.init_mean, system.sample_initial_states(rng, 15)])
+    model = simplified_model(system.simplified_step)
+    sampled_costs(model, system, policy, flats, starts)
+    times = []
+    for _ in range(repeats):
+        clock = time.perf_counter()
+        sampled_costs(model, system, policy, flats, starts)
+        times.append(1e3 * (time.perf_counter() - clock))
+    return {"generation_ms_median": statistics.median(times), "repeats": repeats}
+
+
+def search_start(name: str) -> dict:
+    system = get_system(name)
+    policy = RBFPolicy.for_system(system, centres(system))
+    compiled: list[float] = []
+
+    def listener(event: str, seconds: float, **_) -> None:
+        if event == COMPILE_EVENT:
+            compiled.append(seconds)
+
+    first: list[float] = []
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    clock = time.perf_counter()
+    try:
+        anchored_cma(
+            system, policy, seed=1, sigma=1.0, popsize=40, generations=3,
+            callback=lambda g, f: first.append(time.perf_counter() - clock) if g == 1 else None,
+        )  # fmt: skip
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listener)
+    return {
+        "first_generation_s": first[0],
+        "programs_compiled": len(compiled),
+        "compile_s": sum(compiled),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--systems", default="pendulum-spring/k100,cartpole-band/k25")
+    parser.add_argument("--repeats", type=int, default=10)
+    args = parser.parse_args()
+    out = {}
+    for name in args.systems.split(","):
+        out[name] = {**search_start(name), **generation_ms(name, args.repeats)}
+    print_results({"benchmark": "CMA-ES generation and start", "cases": out})
+
+
+if __name__ == "__main__":
+    main()
