@@ -48,10 +48,10 @@ RBF_NOISE_STD = 0.01
 
 
 class Policy(Protocol):
-    """What propagation asks of a policy: a static (hashable) description whose
-    parameters ``theta`` are a pytree, and the moments of its control
-    ``u = pi_theta(x)`` for a Gaussian state ``x ~ N(m, S)``: mean, covariance
-    and the coefficient ``V`` with ``Cov[x, u] = S V``."""
+    """What propagation and deterministic rollouts ask of a policy: a static (hashable)
+    description whose parameters ``theta`` are a pytree, the moments of its control
+    ``u = pi_theta(x)`` for a Gaussian state ``x ~ N(m, S)`` (mean, covariance and the
+    coefficient ``V`` with ``Cov[x, u] = S V``), and its control at a given state."""
 
     @property
     def control_dim(self) -> int:
