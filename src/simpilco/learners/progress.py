@@ -31,8 +31,6 @@ class Reporter:
         self._started = time.perf_counter()
         self._detail = ""
         self._compiled: list[tuple[str, float]] = []
-        self.compile_seconds = 0.0
-        """Seconds spent compiling over the whole run (reported by ``compiled``)."""
 
     def log(self, message: str) -> None:
         """A line that stays on screen."""
@@ -68,7 +66,6 @@ class Reporter:
     def compiled(self, program: str, seconds: float) -> None:
         """A program finished compiling in ``seconds``."""
         self._compiled.append((program, seconds))
-        self.compile_seconds += seconds
         self._show(self._detail)
 
     def end(self) -> float:
