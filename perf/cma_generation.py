@@ -33,17 +33,18 @@ from simpilco.engine.residual import simplified_model
 from simpilco.learners.anchored_search import anchored_cma
 from simpilco.learners.compile_watch import COMPILE_EVENT
 from simpilco.learners.initial_policy import sampled_costs
+from simpilco.learners.strategies import strategy
 from simpilco.systems import get_system
 
 
-def centres(system) -> int:
-    """``residual``'s default policy size: 100 centres on a cart-pole, 20 otherwise."""
-    return 100 if system.state_dim == 4 else 20
+def _policy(system) -> RBFPolicy:
+    """The RBF policy of ``residual`` at its default size for ``system``."""
+    return RBFPolicy.for_system(system, strategy("residual").default_centres(system))
 
 
 def generation_ms(name: str, repeats: int) -> dict:
     system = get_system(name)
-    policy = RBFPolicy.for_system(system, centres(system))
+    policy = _policy(system)
     rng = np.random.default_rng(0)
     start = policy.init_params(0, system.init_mean, np.eye(system.state_dim))
     flat = np.asarray(ravel_pytree(start)[0])
@@ -61,7 +62,7 @@ def generation_ms(name: str, repeats: int) -> dict:
 
 def search_start(name: str) -> dict:
     system = get_system(name)
-    policy = RBFPolicy.for_system(system, centres(system))
+    policy = _policy(system)
     compiled: list[float] = []
 
     def listener(event: str, seconds: float, **_) -> None:

@@ -52,7 +52,10 @@ def test_a_stage_that_compiled_for_long_says_so_at_its_end():
     reporter.compiled("jit(small)", 0.1)
     reporter.end()
     out = reporter.console.file.getvalue()
-    assert "2 program(s) in 4.3 s (jit(evaluate_policy) 4.2 s, jit(small) 0.1 s)" in out
+    assert (
+        "compiled or read from the cache 2 program(s) in 4.3 s "
+        "(jit(evaluate_policy) 4.2 s, jit(small) 0.1 s)"
+    ) in out
     reporter.begin("GP training")
     reporter.compiled("jit(tiny)", 0.2)
     reporter.end()
