@@ -38,7 +38,10 @@ def configure_benchmark(p: argparse.ArgumentParser) -> None:
         help=f"one of {', '.join(suites)} (default thesis; --quick means quick)",
     )
     p.add_argument(
-        "--learners", default=None, help="comma-separated learners (default pilco,difference)"
+        "--learners",
+        default=None,
+        help="comma-separated learners (default: the suite's, e.g. pilco,difference,residual "
+        "for thesis)",
     )
     p.add_argument("--seeds", type=int, default=None, help="seeds 0..N-1 per configuration")
     p.add_argument(

@@ -8,7 +8,11 @@ suite: a pendulum and a cart-pole whose simplified models also have wrong
 masses and lengths and no friction
 (:data:`~simpilco.systems.registry.MODEL_ERRORS`). ``baselines`` is
 PILCO's own pendulum and cart-pole (k = 0), learned by ``pilco``, to compare
-with published PILCO results. ``quick`` is a small
+with published PILCO results. ``user`` is systems written as a user writes
+one (:mod:`simpilco.systems.examples`): a cart-pole rig with Coulomb
+friction and an actuator delay against a frictionless model, and
+Gymnasium's ``MountainCarContinuous-v0``, which ends the episode at its goal
+and whose state has coordinates of very different scales. ``quick`` is a small
 subset with tiny budgets that checks the whole pipeline in a few minutes; its
 numbers mean nothing.
 
@@ -141,6 +145,19 @@ SUITES: dict[str, Suite] = {
         "PILCO's pendulum and cart-pole swing-ups (k = 0), learned by pilco, for comparison "
         "with published PILCO results, each run stopping at its first success",
         learners=("pilco",),
+        options=UNTIL_SUCCESS,
+    ),
+    "user": Suite(
+        "user",
+        ("mountain-car", "cartpole-rig"),
+        "systems written as a user writes one: a cart-pole rig with Coulomb friction and an "
+        "actuator delay against a frictionless model, and Gymnasium's MountainCarContinuous-v0 "
+        "(ends the episode at its goal, unscaled state, wrong hill in the model), learned by "
+        "residual, each run stopping at its first success",
+        learners=("residual",),
+        max_rollouts_pendulum=10,
+        max_rollouts_cartpole=10,
+        wall_budget=3600.0,
         options=UNTIL_SUCCESS,
     ),
     "quick": Suite(

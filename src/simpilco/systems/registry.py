@@ -44,7 +44,15 @@ if TYPE_CHECKING:
     from simpilco.systems.custom import UserSystem
     from simpilco.systems.system import System
 
-__all__ = ["ALIASES", "DESCRIPTIONS", "MODEL_ERRORS", "NAMED", "get_system", "system_names"]
+__all__ = [
+    "ALIASES",
+    "DESCRIPTIONS",
+    "EXAMPLES",
+    "MODEL_ERRORS",
+    "NAMED",
+    "get_system",
+    "system_names",
+]
 
 _P, _C = PendulumSpringConfig, CartPoleBandConfig
 
@@ -91,6 +99,19 @@ DESCRIPTIONS: dict[str, str] = {
 }
 """What the simplified model of each named system leaves out."""
 
+EXAMPLES: dict[str, tuple[str, str]] = {
+    "cartpole-rig": (
+        "simpilco.systems.examples.cartpole_rig:make_system",
+        "Coulomb friction and an actuator delay (a NumPy rig, a frictionless model)",
+    ),
+    "mountain-car": (
+        "simpilco.systems.examples.mountain_car:make_system",
+        "the hill's true steepness (Gymnasium's MountainCarContinuous-v0, ending at the goal)",
+    ),
+}
+"""Systems written as a user writes one (:mod:`simpilco.systems.examples`): name ->
+(the factory it loads, what its simplified model leaves out)."""
+
 
 def system_names() -> list[str]:
     """The names accepted by :func:`get_system` (aliases not included)."""
@@ -120,11 +141,13 @@ def get_system(name: str, **overrides) -> System | UserSystem:
 
     if is_user_spec(name):
         return load_user_system(name, **overrides)
+    if name in EXAMPLES:
+        return load_user_system(EXAMPLES[name][0], **overrides)
     canonical = ALIASES.get(name, name)
     if canonical not in NAMED and looks_like_a_file(name):
         raise missing_factory_error(name)
     if canonical not in NAMED:
-        raise UnknownSystemError(name, [*NAMED, *ALIASES])
+        raise UnknownSystemError(name, [*NAMED, *ALIASES, *EXAMPLES])
     base = NAMED[canonical]
     fields = [f.name for f in dataclasses.fields(base)]
     unknown = sorted(set(overrides) - set(fields))
