@@ -25,6 +25,8 @@ def test_systems_lists_every_named_system_with_its_parameters(capsys):
             assert f"{value:g}" in line.split(), (name, line)
     for shared in ("delta=0.3", "m_cart=0.5", "noise_std=0.01", "substeps="):
         assert shared in out
+    for name in ("cartpole-rig", "mountain-car"):
+        assert any(ln.split()[:1] == [name + ":"] for ln in out.splitlines()), name
 
 
 def test_simulate_writes_plot_and_data(tmp_path, capsys):

@@ -31,7 +31,7 @@ def run_systems(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from simpilco.systems.registry import ALIASES, DESCRIPTIONS, MODEL_ERRORS, NAMED
+    from simpilco.systems.registry import ALIASES, DESCRIPTIONS, EXAMPLES, MODEL_ERRORS, NAMED
 
     console = Console()
     headers = {"k": "k", "u_max": "u_max", "dt": "dt", "duration": "T"}
@@ -60,6 +60,14 @@ def run_systems(args: argparse.Namespace) -> int:
         console.print()
     aliases = ", ".join(f"{a} = {t}" for a, t in ALIASES.items())
     console.print(f"aliases: {aliases}", highlight=False, markup=False)
+    console.print(
+        "written as a user writes one (simpilco.systems.examples; --set takes the factory's "
+        "arguments):",
+        highlight=False,
+        markup=False,
+    )
+    for name, (factory, omits) in EXAMPLES.items():
+        console.print(f"  {name}: omits {omits}; {factory}", highlight=False, markup=False)
     console.print(
         "k stiffness [N/m], u_max control limit, dt control period [s], T duration [s], "
         "H = T/dt steps; change any field with --set FIELD=VALUE",
