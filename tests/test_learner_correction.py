@@ -87,6 +87,30 @@ def test_fit_recovers_the_band_stiffness_and_explains_the_errors():
         assert np.all(fit.error_std_after[1:3] < fit.error_std_before[1:3] / 5.0)
 
 
+def _one_step_errors(system, weights, rollout):
+    step = jax.vmap(lambda x, u: corrected_step(system, weights, x, u))
+    return rollout.states[1:] - np.asarray(step(rollout.states[:-1], rollout.controls))
+
+
+def test_a_force_fitted_where_the_control_barely_varied_does_not_extrapolate_past_the_data():
+    """Gymnasium's MountainCarContinuous with a model whose hill is too gentle. A policy
+    that pushes at u in [0.986, 1], a little less where the hill is steep (as a learned
+    policy near saturation does), leaves the coefficient of u and the constant apart
+    undetermined; a force fitted on its rollout once took 28.9 u - 28.8, which made the
+    model's one-step errors 29-33 times those of no force on a rollout pushing at -1."""
+    pytest.importorskip("gymnasium")
+    system = get_system("mountain-car")
+    rng = np.random.default_rng(0)
+    forward = system.real_rollout(lambda x: np.array([1.0 - 0.007 * (1 + np.cos(3 * x[0]))]), 0)
+    backward = system.real_rollout(lambda _x: np.array([-1.0 + 0.02 * rng.random()]), seed=1)
+    fit = fit_correction(system, [(forward.states, forward.controls)])
+    assert np.all(fit.error_std_after < fit.error_std_before / 2)  # it explains its own data
+    moving = np.abs(backward.states[1:, 1]) > 0  # not yet held at the goal
+    corrected = _one_step_errors(system, fit.weights, backward)[moving]
+    uncorrected = _one_step_errors(system, np.zeros_like(fit.weights), backward)[moving]
+    assert np.all(corrected.std(0) < uncorrected.std(0))
+
+
 def test_fit_on_an_exact_simplified_model_is_close_to_no_force():
     """``cartpole`` (no band, no model error): the simplified model is the real one
     up to measurement noise, so the force is small next to a band's (25 N/m at

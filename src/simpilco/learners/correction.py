@@ -33,15 +33,33 @@ grew from 0.2 m to 4.1 m in 40 steps on ``cartpole-band/k50`` (the real
 one stays within 0.2 m), which the fit could only partly offset with
 other coefficients.
 
-``W`` minimises the scaled one-step error over every real transition,
-with a small ridge term for features that the data do not tell apart,
+``W`` minimises the scaled one-step error over every real transition plus
+a prior on the size of each term of the force,
 
 .. math::  L(W) = \\sum_t \\sum_i \\Big(\\frac{x_{t+1,i} - f_W(x_t, u_t)_i}{s_i}\\Big)^2
-                 + \\lambda \\lVert W \\rVert^2,
+                 + \\sum_{j, f} \\max\\Big(\\mu \\frac{r_j^2}{u_{max}^2}, \\lambda\\Big) W_{jf}^2,
 
-``s_i`` the spread of the uncorrected errors ``x_{t+1,i} - f_0(x_t, u_t)_i``:
-nonlinear least squares from ``W = 0`` (``scipy.optimize.least_squares``,
-Jacobian by JAX). With ``W = 0``, ``f_W`` is the simplified model.
+``s_i`` the spread of the uncorrected errors ``x_{t+1,i} - f_0(x_t, u_t)_i``,
+``r_j`` how far feature ``j`` can reach (:func:`feature_half_ranges`: a
+control ``u_max``, a sine, cosine or the constant 1, a state coordinate the
+largest ``|x_j|`` in the data), ``mu = 0.1`` and ``lambda = 1e-4``: a term
+that reaches ``u_max / sqrt(mu)``, about 3 ``u_max``, at the edge of its
+feature's range costs as much as one transition the model misses by the
+uncorrected spread. Nonlinear least squares from ``W = 0``
+(``scipy.optimize.least_squares``, Jacobian by JAX). With ``W = 0``,
+``f_W`` is the simplified model.
+
+The prior is what keeps the force from extrapolating what the data do not
+determine. On ``MountainCarContinuous-v0`` the first policy pushes at
+``u`` in ``[0.986, 1]`` all through its rollout, so the data cannot tell the
+coefficient of ``u`` from the constant; with ``lambda`` alone (version
+0.4.0) the fit took ``-5.9 u + 5.4``, a force of 11 where the next policy
+pushed at ``-1``, and its one-step errors on that next rollout were 6.7 and
+13.6 times the uncorrected model's (position, velocity). With the prior:
+``-1.14 u + 0.73`` (2 at ``u = -1``), and 0.12 and 0.15 times. On ``cartpole-band/k25``
+(three first rollouts) the band's coefficient moves from -24.77, -25.05,
+-24.89 to -24.60, -24.92, -24.82 and the errors on the next rollout stay
+within 0.003 of the same ratios.
 
 This is a parametric prior in the sense of Chatzilygeroudis & Mouret
 (2018, Black-DROPS with priors), with the parameters a force rather than
@@ -72,7 +90,16 @@ from simpilco.engine.propagation import dynamics_features
 from simpilco.systems import LearningSystem
 from simpilco.systems.composed import ComposedSystem
 
-__all__ = ["Correction", "CorrectedSystem", "corrected_step", "fit_correction"]
+__all__ = [
+    "Correction",
+    "CorrectedSystem",
+    "corrected_step",
+    "feature_half_ranges",
+    "fit_correction",
+]
+
+PRIOR_WEIGHT = 0.1
+"""``mu`` of the module docstring."""
 
 RIDGE = 1e-4
 """``lambda`` of the module docstring."""
@@ -194,10 +221,24 @@ class _CorrectedModel:
         return corrected_step(system, self.weights, x, u, held, extra=force)
 
 
+def feature_half_ranges(system, states: np.ndarray) -> np.ndarray:
+    """``(p,)`` how far each basis feature of ``b(x, u)`` can reach, ``r_j``.
+
+    In the order of :func:`~simpilco.engine.propagation.dynamics_features` and
+    the constant: a state coordinate (not an angle) reaches the largest
+    ``|x_j|`` of the data, a control ``u_max``, a sine or cosine 1, the
+    constant 1.
+    """
+    angles = set(system.angle_indices)
+    plain = [i for i in range(states.shape[1]) if i not in angles]
+    reach = np.maximum(np.abs(states[:, plain]).max(0), _SPREAD_FLOOR)
+    A, F = len(angles), system.control_dim
+    return np.concatenate([reach, np.full(F, system.u_max), np.ones(2 * A + 1)])
+
+
 def fit_correction(
     system,
     trajectories: Sequence[tuple[np.ndarray, np.ndarray]],
-    ridge: float = RIDGE,
     held: bool = False,
 ) -> Correction:
     """Fit ``W`` to real ``(states (H+1, D), controls (H, F))`` pairs (module docstring)."""
@@ -216,9 +257,11 @@ def fit_correction(
     zero = jnp.zeros(p * F)
     before = np.asarray(errors(zero))
     scale = jnp.asarray(np.maximum(before.std(0), _SPREAD_FLOOR))
+    reach = PRIOR_WEIGHT**0.5 * feature_half_ranges(system, np.asarray(x)) / system.u_max
+    prior = jnp.asarray(np.sqrt(np.maximum(np.repeat(reach**2, F), RIDGE)))
 
     def scaled(flat):
-        return jnp.concatenate([(errors(flat) / scale).ravel(), np.sqrt(ridge) * flat])
+        return jnp.concatenate([(errors(flat) / scale).ravel(), prior * flat])
 
     value = jax.jit(scaled)
     jacobian = jax.jit(jax.jacfwd(scaled))
