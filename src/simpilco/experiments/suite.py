@@ -155,8 +155,8 @@ SUITES: dict[str, Suite] = {
         "(ends the episode at its goal, unscaled state, wrong hill in the model), learned by "
         "residual, each run stopping at its first success",
         learners=("residual",),
-        max_rollouts_pendulum=10,
-        max_rollouts_cartpole=10,
+        max_rollouts_pendulum=6,
+        max_rollouts_cartpole=6,
         wall_budget=3600.0,
         options=UNTIL_SUCCESS,
     ),

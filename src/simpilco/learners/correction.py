@@ -240,8 +240,10 @@ def fit_correction(
     system,
     trajectories: Sequence[tuple[np.ndarray, np.ndarray]],
     held: bool = False,
+    prior_weight: float = PRIOR_WEIGHT,
 ) -> Correction:
-    """Fit ``W`` to real ``(states (H+1, D), controls (H, F))`` pairs (module docstring)."""
+    """Fit ``W`` to real ``(states (H+1, D), controls (H, F))`` pairs (module docstring;
+    ``prior_weight`` is ``mu``)."""
     angles = tuple(system.angle_indices)
     x = jnp.asarray(np.concatenate([s[:-1] for s, _ in trajectories]), dtype=float)
     u = jnp.asarray(np.concatenate([c for _, c in trajectories]), dtype=float)
@@ -257,7 +259,7 @@ def fit_correction(
     zero = jnp.zeros(p * F)
     before = np.asarray(errors(zero))
     scale = jnp.asarray(np.maximum(before.std(0), _SPREAD_FLOOR))
-    reach = PRIOR_WEIGHT**0.5 * feature_half_ranges(system, np.asarray(x)) / system.u_max
+    reach = prior_weight**0.5 * feature_half_ranges(system, np.asarray(x)) / system.u_max
     prior = jnp.asarray(np.sqrt(np.maximum(np.repeat(reach**2, F), RIDGE)))
 
     def scaled(flat):
