@@ -307,6 +307,20 @@ def fake(monkeypatch):
     return learning
 
 
+def test_each_run_frees_its_compiled_programs_for_the_next(tmp_path, fake, monkeypatch):
+    """One process running run after run kept every run's compiled programs, until it
+    failed at the kernel's limit of memory maps."""
+    import jax
+
+    cleared = []
+    monkeypatch.setattr(jax, "clear_caches", lambda: cleared.append(len(fake.calls)))
+    settings = BenchmarkSettings.resolve(
+        "quick", learners="pilco", seeds=2, out=tmp_path / "b", workers=1
+    )
+    run_benchmark(settings, echo=lambda _: None)
+    assert cleared == [1, 2]  # after each run, before the next
+
+
 def test_finished_runs_are_skipped_half_finished_resumed_new_learned(tmp_path, fake):
     out = tmp_path / "b"
     settings = BenchmarkSettings.resolve(

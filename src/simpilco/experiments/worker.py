@@ -94,6 +94,22 @@ def _options_differ(spec: RunSpec) -> str:
     )
 
 
+def _free_compiled_programs() -> None:
+    """Drop the compiled programs JAX holds in this process (``jax.clear_caches``).
+
+    A process that runs one run after another (``--workers 1``, a pool's or
+    Ray's worker) would keep every run's programs: a user's system is a new
+    object in each run, so each run compiles (or reads from the persistent
+    cache) its own. A process of the ``user`` suite held 25 000 memory maps
+    after five ``mountain-car`` runs and failed in its seventh run, at the
+    kernel's limit of 65 530 (LLVM: "Cannot allocate memory"). The next run
+    reads its programs back from the persistent cache.
+    """
+    import jax
+
+    jax.clear_caches()
+
+
 def execute(spec: RunSpec) -> RunOutcome:
     """Run, continue or skip one run (in a worker process); never raises on a failed run."""
     started = time.perf_counter()
@@ -169,6 +185,8 @@ def execute(spec: RunSpec) -> RunOutcome:
         message = f"{type(exc).__name__}: {exc}"
         record("error", message + "\n" + traceback.format_exc(limit=8))
         return RunOutcome(spec, "error", read_summary(path), elapsed() - spent, message)
+    finally:
+        _free_compiled_programs()
     run = _read(path)
     summary = None if run is None else run.summary
     finished = run is not None and run_complete(spec, summary, run.learner)
