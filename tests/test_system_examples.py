@@ -3,9 +3,12 @@ against independent physics: the built-in cart-pole, its energy, and Gymnasium i
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
+from simpilco.errors import ConfigError
 from simpilco.experiments.suite import get_suite
 from simpilco.systems import get_system
 from simpilco.systems.cartpole import CartPoleParams, energy
@@ -79,6 +82,20 @@ def test_a_mountain_car_that_reaches_the_goal_is_a_full_successful_rollout():
     rollout = system.real_rollout(lambda x: np.array([1.0 if x[1] >= 0 else -1.0]), seed=0)
     assert rollout.states.shape == (system.horizon + 1, 2) and np.isfinite(rollout.states).all()
     assert rollout.states[-1, 0] >= 0.45 and system.is_success(rollout)
+
+
+@pytest.mark.parametrize(
+    ("name", "changes", "message"),
+    [
+        ("cartpole-rig", {"mu_c": -1.0}, "mu_c (Coulomb friction, N) must be >= 0"),
+        ("cartpole-rig", {"delay": 0.003}, "delay (s) must be a whole number of 0.005 s"),
+        ("cartpole-rig", {"delay": 0.2}, "from 0 to dt = 0.1"),
+        ("mountain-car", {"hill": float("nan")}, "hill (the model's hill coefficient) must be"),
+    ],
+)
+def test_a_bad_example_parameter_names_the_field_and_its_range(name, changes, message):
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        get_system(name, **changes)
 
 
 def test_the_user_suite_learns_the_example_systems_with_residual():

@@ -31,7 +31,9 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
+from simpilco.errors import ConfigError
 from simpilco.systems import CostSpec, SuccessSpec, UserSystem
+from simpilco.systems import validate as v
 
 M_CART, M_POLE, LENGTH, G = 0.5, 0.5, 0.5, 9.82
 """Cart and pole mass (kg), pole length (m), gravity (m/s^2): known to the model."""
@@ -62,12 +64,18 @@ class CartPoleRig:
 
     def __init__(self, *, dt, horizon, u_max, mu_c, b, delay, substeps, noise_std):
         self.dt, self.horizon, self.u_max = dt, horizon, u_max
-        self.mu_c, self.b, self.noise_std = mu_c, b, noise_std
+        self.mu_c = v.real("mu_c (Coulomb friction, N)", mu_c, ge=0.0)
+        self.b = v.real("b (viscous friction, N s/m)", b, ge=0.0)
+        self.noise_std = v.real("noise_std", noise_std, ge=0.0)
         self.substeps = substeps
         h = dt / substeps
+        delay = v.real("delay (s)", delay, ge=0.0)
         self.delayed_substeps = round(delay / h)
         if abs(self.delayed_substeps * h - delay) > 1e-9 or self.delayed_substeps > substeps:
-            raise ValueError(f"delay must be a whole number of {h:g} s sub-steps, at most dt")
+            raise ConfigError(
+                f"delay (s) must be a whole number of {h:g} s sub-steps from 0 to dt = {dt:g}, "
+                f"got {delay!r}"
+            )
 
     def _derivative(self, x, command):
         friction = self.b * x[1] + self.mu_c * np.tanh(x[1] / _V_SMOOTH)

@@ -32,6 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from simpilco.systems import CostSpec, SuccessSpec, UserSystem
+from simpilco.systems import validate as v
 from simpilco.systems.gym_adapter import GymRollout
 
 POWER, SPEED_LIMIT, LEFT, RIGHT, GOAL = 0.0015, 0.07, -1.2, 0.6, 0.45
@@ -62,6 +63,8 @@ def model_step(hill: float):
 
 def make_system(hill: float = 0.002, horizon: int = 40) -> UserSystem:
     """MountainCarContinuous-v0 as the real system, a model with hill coefficient ``hill``."""
+    hill = v.real("hill (the model's hill coefficient)", hill, ge=0.0)
+    horizon = v.integer("horizon (control periods per rollout)", horizon, ge=1)
     return UserSystem(
         name="gym/MountainCarContinuous-v0",
         dt=float(REPEAT),
