@@ -754,3 +754,19 @@ def test_the_report_gives_each_learners_share_of_real_states_in_the_predicted_ba
     difference_row = next(line for line in table if line.startswith("| `difference`"))
     assert pilco_row.endswith("| 70 % [60 %, 80 %] |")
     assert difference_row.endswith("| not recorded |")
+    assert "| real interaction (s) | wall (s) |" in table[0]
+
+
+def test_the_report_gives_the_real_interaction_in_the_systems_time_unit(tmp_path):
+    """A system whose period is counted in environment steps had its interaction in "s"."""
+    from simpilco.experiments.collect import collect
+    from simpilco.experiments.markdown import detail_table
+
+    out = tmp_path / "b"
+    fake_run(run_path(out, "residual", "mountain-car", 0), "residual", "mountain-car", 0,
+             to_success=2, rollouts=2, max_rollouts=6)  # fmt: skip
+    (run,) = collect(out)
+    table = detail_table({"residual": [run]})
+    assert "| real interaction (steps) | wall (s) |" in table[0]
+    row = next(line for line in table if line.startswith("| `residual`"))
+    assert "| 400 |" in row  # two rollouts of 40 periods of 5 steps

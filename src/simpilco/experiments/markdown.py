@@ -65,10 +65,13 @@ def thesis_table(system: str, by_learner: dict[str, list[RunData]]) -> list[str]
 
 
 def detail_table(by_learner: dict[str, list[RunData]]) -> list[str]:
-    """Success, rollouts to success and where the time went, learner by learner."""
+    """Success, rollouts to success and where the time went, learner by learner (the real
+    interaction in the system's own time unit, wall-clock times in seconds)."""
+    units = {r.summary.time_unit for runs in by_learner.values() for r in runs}
+    unit = units.pop() if len(units) == 1 else "s"
     lines = [
         "| learner | runs | success within budget | real rollouts to success | "
-        "real interaction (s) | wall (s) | GP training (s) | policy optimisation (s) | "
+        f"real interaction ({unit}) | wall (s) | GP training (s) | policy optimisation (s) | "
         "other (s) | real states in the 2σ band |",
         "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
