@@ -235,7 +235,7 @@ def test_a_half_finished_run_made_with_other_options_is_an_error_not_resumed(tmp
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["--suite", "nope"], "one of thesis, mismatch, baselines, quick, got 'nope'"),
+        (["--suite", "nope"], "one of thesis, mismatch, baselines, user, quick, got 'nope'"),
         (["--quick", "--suite", "thesis"], "cannot be combined with --suite thesis"),
         (["--seeds", "-1"], "--seeds must be an integer >= 1, got -1"),
         (["--wall-budget", "-5"], "--wall-budget must be a number of seconds > 0"),
