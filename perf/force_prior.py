@@ -36,19 +36,25 @@ from simpilco.learners.correction import corrected_step, fit_correction
 from simpilco.systems import get_system
 
 
-def _errors(system, weights, rollout) -> np.ndarray:
-    step = jax.jit(jax.vmap(lambda x, u: corrected_step(system, jnp.asarray(weights), x, u)))
+def _forced_steps(system):
+    """``(W, states, controls) -> f_W`` of every transition: one program per system."""
+    one = lambda w, x, u: corrected_step(system, w, x, u)  # noqa: E731
+    return jax.jit(jax.vmap(one, in_axes=(None, 0, 0)))
+
+
+def _errors(steps, weights, rollout) -> np.ndarray:
     states = rollout.states
     seen = np.isfinite(states[1:]).all(1) & np.isfinite(states[:-1]).all(1)
     moving = np.any(states[1:] != states[:-1], axis=1)  # not held at a goal
-    predicted = np.asarray(step(states[:-1], rollout.controls))
+    predicted = np.asarray(steps(jnp.asarray(weights), states[:-1], rollout.controls))
     return (states[1:] - predicted)[seen & moving]
 
 
-def _carry_over(system, fitted_on, judged_on, mu: float) -> tuple[np.ndarray, np.ndarray]:
+def _carry_over(system, steps, fitted_on, judged_on, mu: float):
+    """``(error ratio (D,), W)`` of a force fitted on ``fitted_on``, judged on ``judged_on``."""
     fit = fit_correction(system, [(fitted_on.states, fitted_on.controls)], prior_weight=mu)
-    ratio = _errors(system, fit.weights, judged_on).std(0)
-    return ratio / _errors(system, 0 * fit.weights, judged_on).std(0), fit.weights
+    ratio = _errors(steps, fit.weights, judged_on).std(0)
+    return ratio / _errors(steps, 0 * fit.weights, judged_on).std(0), fit.weights
 
 
 def _random_pushes(system, seed: int):
@@ -71,10 +77,11 @@ def main() -> None:
     results: dict = {"random_pushes": {}, "prior_weights": weights}
     for name in args.systems.split(","):
         system = get_system(name)
+        steps = _forced_steps(system)
         rollouts = _random_pushes(system, 0)
         row = {}
         for mu in weights:
-            pairs = [_carry_over(system, rollouts[a], rollouts[b], mu) for a, b in
+            pairs = [_carry_over(system, steps, rollouts[a], rollouts[b], mu) for a, b in
                      ((0, 1), (1, 0), (2, 3), (3, 2))]  # fmt: skip
             row[f"mu={mu:g}"] = {
                 "error_ratio_median": np.median([r for r, _ in pairs], 0).round(4).tolist(),
@@ -82,6 +89,7 @@ def main() -> None:
             }
         results["random_pushes"][name] = row
     car = get_system("mountain-car")
+    car_steps = _forced_steps(car)
     forward = car.real_rollout(lambda x: np.array([1.0 - 0.007 * (1 + np.cos(3 * x[0]))]), 0)
     backward = car.real_rollout(lambda _x: np.array([-1.0]), 1)
     results["mountain_car_one_push_direction"] = {
@@ -90,7 +98,7 @@ def main() -> None:
             "weights": weights_.ravel().round(3).tolist(),
         }
         for mu in weights
-        for ratio, weights_ in [_carry_over(car, forward, backward, mu)]
+        for ratio, weights_ in [_carry_over(car, car_steps, forward, backward, mu)]
     }
     print_results(results)
 

@@ -87,6 +87,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from simpilco.engine.propagation import dynamics_features
+from simpilco.engine.trig import feature_indices
 from simpilco.systems import LearningSystem
 from simpilco.systems.composed import ComposedSystem
 
@@ -224,16 +225,17 @@ class _CorrectedModel:
 def feature_half_ranges(system, states: np.ndarray) -> np.ndarray:
     """``(p,)`` how far each basis feature of ``b(x, u)`` can reach, ``r_j``.
 
-    In the order of :func:`~simpilco.engine.propagation.dynamics_features` and
-    the constant: a state coordinate (not an angle) reaches the largest
+    In the order of :func:`~simpilco.engine.propagation.dynamics_features`
+    (the features of ``[x, u]``, :func:`~simpilco.engine.trig.feature_indices`)
+    and the constant: a state coordinate (not an angle) reaches the largest
     ``|x_j|`` of the data, a control ``u_max``, a sine or cosine 1, the
     constant 1.
     """
-    angles = set(system.angle_indices)
-    plain = [i for i in range(states.shape[1]) if i not in angles]
-    reach = np.maximum(np.abs(states[:, plain]).max(0), _SPREAD_FLOOR)
-    A, F = len(angles), system.control_dim
-    return np.concatenate([reach, np.full(F, system.u_max), np.ones(2 * A + 1)])
+    angles = tuple(system.angle_indices)
+    state_reach = np.maximum(np.abs(states).max(0), _SPREAD_FLOOR)
+    q_reach = np.concatenate([state_reach, np.full(system.control_dim, system.u_max)])
+    augmented = np.concatenate([q_reach, np.ones(2 * len(angles))])
+    return np.append(augmented[list(feature_indices(len(q_reach), angles))], 1.0)
 
 
 def fit_correction(
