@@ -3,7 +3,11 @@
 Prints one JSON object with, per configuration, the median milliseconds of
 scoring one population (40 policies, each on deterministic rollouts from 16
 initial states, :func:`~simpilco.learners.initial_policy.sampled_costs`)
-after the search's start has compiled it, and that start: the programs
+after the search's start has compiled it; the median milliseconds pycma
+itself spends on a generation of the anchored search (``ask`` and ``tell``
+of 40 candidates in its dimension, half the centres times the controls, on
+one BLAS thread as in the search): what an ES compiled into the scoring
+program could save at most; and the search's start: the programs
 compiled and the seconds until the first generation has been scored
 (:func:`~simpilco.learners.anchored_search.anchored_cma` with a 3-generation
 budget).
@@ -23,10 +27,12 @@ import argparse
 import statistics
 import time
 
+import cma
 import jax
 import numpy as np
 from _output import print_results
 from jax.flatten_util import ravel_pytree
+from threadpoolctl import threadpool_limits
 
 from simpilco.engine import RBFPolicy
 from simpilco.engine.residual import simplified_model
@@ -58,6 +64,23 @@ def generation_ms(name: str, repeats: int) -> dict:
         sampled_costs(model, system, policy, flats, starts)
         times.append(1e3 * (time.perf_counter() - clock))
     return {"generation_ms_median": statistics.median(times), "repeats": repeats}
+
+
+def pycma_ms(name: str, generations: int = 200) -> dict:
+    """Median milliseconds of pycma's ``ask`` + ``tell`` in the anchored search's dimension."""
+    system = get_system(name)
+    dimension = _policy(system).n_centres // 2 * system.control_dim
+    rng = np.random.default_rng(0)
+    options = {"popsize": 40, "seed": 1, "verbose": -9}
+    es = cma.CMAEvolutionStrategy(np.zeros(dimension), 1.0, options)
+    times = []
+    with threadpool_limits(1, user_api="blas"):
+        for _ in range(generations):
+            clock = time.perf_counter()
+            candidates = es.ask()
+            es.tell(candidates, rng.random(len(candidates)).tolist())
+            times.append(1e3 * (time.perf_counter() - clock))
+    return {"pycma_dimension": dimension, "pycma_ms_median": statistics.median(times)}
 
 
 def search_start(name: str) -> dict:
@@ -93,7 +116,7 @@ def main() -> None:
     args = parser.parse_args()
     out = {}
     for name in args.systems.split(","):
-        out[name] = {**search_start(name), **generation_ms(name, args.repeats)}
+        out[name] = {**search_start(name), **generation_ms(name, args.repeats), **pycma_ms(name)}
     print_results({"benchmark": "CMA-ES generation and start", "cases": out})
 
 
