@@ -78,7 +78,7 @@ class CMAOptions:
 
     sigma: float = option_field(1.0, "initial CMA-ES step size", low=0.0)
     popsize: int = option_field(40, "CMA-ES population; 0 uses pycma's default 4 + 3 ln n", low=0)
-    generations: int = option_field(900, "most CMA-ES generations, over all its runs", low=1)
+    generations: int = option_field(450, "most CMA-ES generations, over all its runs", low=1)
     anchor: bool = option_field(
         True,
         "on a system with a goal state, fit half the policy's centres to the LQR of the "

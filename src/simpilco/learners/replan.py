@@ -4,9 +4,9 @@ After the first rollout, L-BFGS from the previous policy stayed at
 ``J = 36`` of 40 on the band cart-pole, where a new CMA-ES search on the
 corrected model swung it up (``docs/notes/residual-correction.md``). Each
 iteration therefore also searches afresh, with ``replan_generations``
-CMA-ES generations (a third of the first search's by default: on the
-corrected model of ``cartpole-band/k25``, seed 0, 300 generations found a
-policy of cost 6.0 as the full 900 did, in a third of the time; a search
+CMA-ES generations (300 by default, two thirds of the first search's: on
+the corrected model of ``cartpole-band/k25``, seed 0, 300 generations found
+a policy of cost 6.1 where 900 found 6.0, in a third of the time; a search
 started from the previous policy instead stayed at 31-37 with 150-300
 generations), and picks one of the results:
 
