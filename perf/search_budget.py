@@ -22,7 +22,6 @@ import argparse
 import statistics
 import time
 
-import jax.numpy as jnp
 import numpy as np
 from _output import print_results
 
@@ -30,25 +29,9 @@ from simpilco.engine import RBFPolicy
 from simpilco.engine.residual import simplified_model
 from simpilco.learners.anchored_search import anchored_cma
 from simpilco.learners.context import derived_seed
-from simpilco.learners.initial_policy import rollouts_from
+from simpilco.learners.initial_policy import rollouts_succeed
 from simpilco.learners.strategies import strategy
 from simpilco.systems import get_system
-from simpilco.systems.rollout import Rollout
-
-
-def success_share(system, policy, theta, starts) -> float:
-    """The share of ``starts`` whose simplified-model rollout of ``theta`` succeeds."""
-    model = simplified_model(system.simplified_step)
-    xs, us = (
-        np.asarray(a)
-        for a in rollouts_from(
-            model, policy, jnp.asarray(theta), jnp.asarray(starts), system.horizon
-        )
-    )
-    times = system.dt * np.arange(system.horizon + 1)
-    return float(
-        np.mean([system.is_success(Rollout(x, u, times)) for x, u in zip(xs, us, strict=True)])
-    )
 
 
 def main() -> None:
@@ -60,6 +43,7 @@ def main() -> None:
     system = get_system(args.system)
     policy = RBFPolicy.for_system(system, strategy("residual").default_centres(system))
     starts = system.sample_initial_states(np.random.default_rng(12345), 50)
+    model = simplified_model(system.simplified_step)
     searches = []
     for budget in (int(b) for b in args.budgets.split(",")):
         rows = []
@@ -78,7 +62,9 @@ def main() -> None:
                 {
                     "seed": seed,
                     "cost": round(found.cost, 3),
-                    "success_share": success_share(system, policy, found.theta, starts),
+                    "success_share": float(
+                        np.mean(rollouts_succeed(model, system, policy, found.theta, starts))
+                    ),
                     "seconds": round(seconds, 1),
                 }
             )

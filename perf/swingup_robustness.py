@@ -41,16 +41,11 @@ from simpilco.engine import RBFPolicy, SaturatingCost, evaluate_policy
 from simpilco.engine.residual import simplified_model
 from simpilco.learners.anchored_search import anchored_cma
 from simpilco.learners.correction import CorrectedSystem
-from simpilco.learners.initial_policy import (
-    rollouts_from,
-    sampled_costs,
-    unravel_flat,
-)
+from simpilco.learners.initial_policy import rollouts_succeed, sampled_costs, unravel_flat
 from simpilco.learners.refinement import CONTINUATION_SCALES, refine_by_continuation
 from simpilco.learners.residual import ResidualFrame
 from simpilco.learners.strategies import strategy
 from simpilco.systems import get_system
-from simpilco.systems.rollout import Rollout
 
 
 def _exact_band_model(system) -> CorrectedSystem:
@@ -83,7 +78,6 @@ def main() -> None:
     saturating = SaturatingCost.from_spec(system.cost)
     rng = np.random.default_rng(0)
     starts = system.sample_initial_states(rng, args.samples)
-    times = system.dt * np.arange(system.horizon + 1)
     frames = {m: ResidualFrame.for_system(model_system, m) for m in ("linearise", "unscented")}
 
     def describe(theta) -> dict:
@@ -93,11 +87,7 @@ def main() -> None:
             dynamics = frame.dynamics(None, angles)
             J = evaluate_policy(policy, params, dynamics, saturating, frame.init, gradient=False).J
             out[f"J_{method}"] = float(J)
-        xs, us = (
-            np.asarray(a)
-            for a in rollouts_from(model, policy, jnp.asarray(theta), starts, system.horizon)
-        )
-        ok = [system.is_success(Rollout(xs[i], us[i], times)) for i in range(len(starts))]
+        ok = rollouts_succeed(model, system, policy, theta, starts)
         out["J_sampled"] = float(sampled_costs(model, system, policy, theta, starts)[0])
         out["sampled_success"] = float(np.mean(ok))
         return out

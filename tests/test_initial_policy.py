@@ -16,11 +16,13 @@ from simpilco.engine import (
 from simpilco.learners.anchored_search import anchored_cma
 from simpilco.learners.initial_policy import (
     plain_cma,
+    rollouts_succeed,
     sampled_costs,
     simplified_rollout,
 )
 from simpilco.learners.refinement import refine_by_continuation, refine_under_propagation
 from simpilco.systems import get_system
+from simpilco.systems.rollout import Rollout
 
 
 @pytest.fixture(scope="module")
@@ -139,6 +141,22 @@ def test_sampled_costs_average_rollouts_written_out_step_by_step():
             total += float(system.cost_of(np.array(states)).sum())
         expected.append(total / len(starts))
     np.testing.assert_allclose(got, expected, rtol=1e-9)
+
+
+def test_rollouts_succeed_judges_each_start_as_its_own_rollout_would(anchored):
+    """The batched verdicts against :func:`simplified_rollout` and ``is_success`` start by start."""
+    system, policy, found = anchored
+    rng = np.random.default_rng(4)
+    starts = np.vstack([system.goal_state, system.sample_initial_states(rng, 5)])
+    model = simplified_model(system.simplified_step)
+    got = rollouts_succeed(model, system, policy, found.theta, starts)
+    params, times = _unravel(system, policy, found.theta), system.dt * np.arange(system.horizon + 1)
+    expected = []
+    for x0 in starts:
+        states, controls = simplified_rollout(system, policy, params, jnp.asarray(x0))
+        expected.append(system.is_success(Rollout(np.asarray(states), np.asarray(controls), times)))
+    assert got == expected
+    assert got[0]  # balanced from the goal by the anchoring
 
 
 def test_continuation_stages_never_raise_their_own_propagated_cost():

@@ -42,13 +42,12 @@ from simpilco.engine.trig import features
 from simpilco.learners.initial_policy import (
     InitialPolicy,
     finish_search,
-    rollouts_from,
+    rollouts_succeed,
     sampled_costs,
 )
 from simpilco.learners.optimisers import cmaes
 from simpilco.learners.residual import batched_step
 from simpilco.systems.integrate import open_loop_trajectory
-from simpilco.systems.rollout import Rollout
 
 __all__ = ["anchored_cma"]
 
@@ -221,7 +220,6 @@ def anchored_cma(
     checks = np.vstack([system.init_mean, system.sample_initial_states(rng, n_check)])
     model = simplified_model(system.simplified_step)
 
-    times = system.dt * np.arange(system.horizon + 1)
     best_key, best_flat = None, None
     used = evaluations = 0
     for run in range(runs):
@@ -241,8 +239,7 @@ def anchored_cma(
         used += result.iterations
         evaluations += result.evaluations
         flat = assemble(result.x[None])[0]
-        xs, us = (np.asarray(a) for a in rollouts_from(model, policy, flat, checks, system.horizon))
-        ok = [system.is_success(Rollout(xs[i], us[i], times)) for i in range(len(checks))]
+        ok = rollouts_succeed(model, system, policy, flat, checks)
         key = (not ok[0], -float(np.mean(ok[1:])), result.value)
         if best_key is None or key < best_key:
             best_key, best_flat = key, flat

@@ -30,12 +30,14 @@ from jax.flatten_util import ravel_pytree
 from simpilco.engine import RBFParams, RBFPolicy, SaturatingCost, cost
 from simpilco.engine.residual import simplified_model
 from simpilco.learners.optimisers import cmaes
+from simpilco.systems.rollout import Rollout
 
 __all__ = [
     "InitialPolicy",
     "finish_search",
     "plain_cma",
     "rollouts_from",
+    "rollouts_succeed",
     "sampled_costs",
     "simplified_rollout",
     "unravel_flat",
@@ -113,6 +115,15 @@ def rollouts_from(model, policy, flat, starts, horizon):
     """States ``(S, H+1, D)`` and controls ``(S, H, F)`` of one flat policy from each start."""
     params = unravel_flat(policy)(flat)
     return jax.vmap(lambda x0: _rollout(model, policy, params, x0, horizon))(starts)
+
+
+def rollouts_succeed(model, system, policy: RBFPolicy, flat, starts) -> list[bool]:
+    """Whether the deterministic rollout of ``model`` under the flat policy ``flat`` from each
+    of ``starts`` ``(S, D)`` passes ``system.is_success``."""
+    flat, starts = jnp.asarray(flat), jnp.asarray(starts)
+    xs, us = (np.asarray(a) for a in rollouts_from(model, policy, flat, starts, system.horizon))
+    times = system.dt * np.arange(system.horizon + 1)
+    return [system.is_success(Rollout(x, u, times)) for x, u in zip(xs, us, strict=True)]
 
 
 def finish_search(system, policy, flat, started, generations, evaluations, runs):
