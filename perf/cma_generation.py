@@ -5,7 +5,7 @@ scoring one population (40 policies, each on deterministic rollouts from 16
 initial states, :func:`~simpilco.learners.initial_policy.sampled_costs`)
 after the search's start has compiled it; the median milliseconds pycma
 itself spends on a generation of the anchored search (``ask`` and ``tell``
-of 40 candidates in its dimension, half the centres times the controls, on
+of 40 candidates in its dimension, the spread centres times the controls, on
 one BLAS thread as in the search): what an ES compiled into the scoring
 program could save at most; and the search's start: the programs
 compiled and the seconds until the first generation has been scored
@@ -69,7 +69,8 @@ def generation_ms(name: str, repeats: int) -> dict:
 def pycma_ms(name: str, generations: int = 200) -> dict:
     """Median milliseconds of pycma's ``ask`` + ``tell`` in the anchored search's dimension."""
     system = get_system(name)
-    dimension = _policy(system).n_centres // 2 * system.control_dim
+    centres = _policy(system).n_centres
+    dimension = (centres - centres // 2) * system.control_dim  # the spread centres' targets
     rng = np.random.default_rng(0)
     options = {"popsize": 40, "seed": 1, "verbose": -9}
     es = cma.CMAEvolutionStrategy(np.zeros(dimension), 1.0, options)
