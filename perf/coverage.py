@@ -1,12 +1,20 @@
 """How often do real states fall inside the learned model's predicted 2-sigma band? Prints JSON.
 
-Every run directory under the given paths (benchmark directories or single
-runs) records, for each rollout of a learned policy, ``coverage_2sigma``:
-the share of the real states of that rollout inside the mean +- 2 sigma
-band the model predicted for it before it ran. A calibrated Gaussian
-prediction covers about 95 %. This gathers them per learner and system:
-the number of policy rollouts, the mean and median coverage, the lowest,
-and how many rollouts the model covered under half of (badly overconfident).
+Every rollout of a learned policy is saved beside the policy that ran it, and
+the policy file keeps what the model predicted for it before it ran: the
+latent state's means and covariances and the dynamics GP's hyperparameters.
+From these files (so runs of any version are judged alike) this computes, per
+rollout, the share of its real states inside two bands
+(:func:`simpilco.learners.recording.band_coverage`):
+
+* ``observed``: the band of a recorded state, the latent band widened by the
+  GP's noise variance, ``m_t +- 2 sqrt(S_t,ii + sigma_i^2)`` (what a run now
+  records as ``coverage_2sigma``);
+* ``latent``: the latent state's own band, ``m_t +- 2 sqrt(S_t,ii)``.
+
+A calibrated Gaussian prediction covers about 95 %. Per learner and system it
+gives the number of policy rollouts, the mean and median coverage, the lowest,
+and how many rollouts were covered under half (badly overconfident).
 
 Usage::
 
@@ -21,7 +29,13 @@ import statistics
 import sys
 from pathlib import Path
 
+import numpy as np
+
+from simpilco.engine import GPHyperparameters, noise_variance
+from simpilco.learners.recording import band_coverage
 from simpilco.runs import RunDirectoryError, read_run
+
+BANDS = ("observed", "latent")
 
 
 def _runs(paths: list[str]):
@@ -33,25 +47,46 @@ def _runs(paths: list[str]):
                 print(f"skipped: {exc}", file=sys.stderr)
 
 
+def rollout_coverage(run_path: Path, record) -> dict[str, float | None]:
+    """Both bands' coverage of one policy rollout, from its policy file."""
+    with np.load(run_path / record.policy_file) as policy:
+        means, covs = policy["predicted_means"], policy["predicted_covs"]
+        hyper = GPHyperparameters(*(policy["gp_" + f] for f in GPHyperparameters._fields))
+    noise = np.asarray(noise_variance(hyper))
+    return {
+        "observed": band_coverage(record.states, means, covs, noise),
+        "latent": band_coverage(record.states, means, covs),
+    }
+
+
+def summarise(values: list[float]) -> dict[str, float | int]:
+    return {
+        "mean": round(statistics.fmean(values), 4),
+        "median": round(statistics.median(values), 4),
+        "lowest": round(min(values), 4),
+        "under_half": sum(v < 0.5 for v in values),
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("paths", nargs="+", help="benchmark or run directories")
     args = parser.parse_args()
-    groups: dict[str, list[float]] = {}
+    groups: dict[str, dict[str, list[float]]] = {}
     for run in _runs(args.paths):
         key = f"{run.learner['learner']} {run.learner['system']}"
-        values = [m.details.get("coverage_2sigma") for m in run.metrics]
-        groups.setdefault(key, []).extend(v for v in values if v is not None)
+        group = groups.setdefault(key, {band: [] for band in BANDS})
+        for record in run.rollouts():
+            if record.kind != "policy":
+                continue
+            for band, value in rollout_coverage(run.path, record).items():
+                if value is not None:
+                    group[band].append(value)
     results = {
-        key: {
-            "policy_rollouts": len(values),
-            "mean": round(statistics.fmean(values), 4),
-            "median": round(statistics.median(values), 4),
-            "lowest": round(min(values), 4),
-            "under_half": sum(v < 0.5 for v in values),
-        }
-        for key, values in sorted(groups.items())
-        if values
+        key: {"policy_rollouts": len(group["observed"])}
+        | {band: summarise(values) for band, values in group.items() if values}
+        for key, group in sorted(groups.items())
+        if group["observed"]
     }
     print(json.dumps({"paths": args.paths, "coverage_2sigma": results}, indent=1))
 

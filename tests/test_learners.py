@@ -97,9 +97,13 @@ def test_difference_run_writes_every_record(difference_run):
             np.load(out / "policies" / "policy_001.npz") as p,
             np.load(out / "rollouts" / "rollout_001.npz") as r,
         ):
-            sd = np.sqrt(np.diagonal(p["predicted_covs"], axis1=1, axis2=2))
-            inside = np.abs(r["states"] - p["predicted_means"]) <= 2 * sd
-        assert lines[1]["coverage_2sigma"] == pytest.approx(inside[1:].mean())
+            var = np.diagonal(p["predicted_covs"], axis1=1, axis2=2)
+            noise = np.exp(2 * p["gp_log_noise_std"])
+            error = np.abs(r["states"] - p["predicted_means"])[1:]
+            latent, observed = error <= 2 * np.sqrt(var[1:]), error <= 2 * np.sqrt(var[1:] + noise)
+        assert lines[1]["coverage_2sigma_latent"] == pytest.approx(latent.mean())
+        assert lines[1]["coverage_2sigma"] == pytest.approx(observed.mean(), abs=1e-9)
+        assert lines[1]["coverage_2sigma"] >= lines[1]["coverage_2sigma_latent"]
     assert (out / "figures" / "learning_curve.png").is_file()
     assert (out / "figures" / "rollout_000.png").is_file()
 

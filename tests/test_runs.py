@@ -152,3 +152,21 @@ def test_band_coverage_is_the_share_of_states_inside_the_predicted_band_by_monte
     full = band_coverage(states[:200], means[:200], covs[:200])
     assert band_coverage(padded, means, covs) == pytest.approx(full)
     assert band_coverage(np.full_like(states, np.nan), means, covs) is None
+
+
+def test_the_band_of_an_observed_state_adds_the_noise_variance_to_the_latent_band():
+    """A recorded state is the latent one plus noise: judged against the latent band alone,
+    even an exact prediction looks overconfident; widened by the noise it covers 95 %."""
+    from simpilco.learners.recording import band_coverage
+
+    rng = np.random.default_rng(1)
+    H, D = 400, 3
+    means = rng.standard_normal((H + 1, D))
+    latent_sd = np.geomspace(1e-4, 0.3, H + 1)[:, None] * np.ones(D)  # shrinks near a goal
+    noise_sd = np.array([0.01, 0.05, 0.2])
+    covs = np.stack([np.diag(s**2) for s in latent_sd])
+    latent = means + latent_sd * rng.standard_normal((H + 1, D))
+    observed = latent + noise_sd * rng.standard_normal((H + 1, D))
+    assert band_coverage(latent, means, covs) == pytest.approx(0.9545, abs=0.02)
+    assert band_coverage(observed, means, covs, noise_sd**2) == pytest.approx(0.9545, abs=0.02)
+    assert band_coverage(observed, means, covs) < 0.8

@@ -244,7 +244,12 @@ class _Loop:
         record = self._rollout(index, "policy", best.params, policy_file)
         extra = {
             "predicted_J": best.J,
-            "coverage_2sigma": band_coverage(record.states, prediction.means, prediction.covs),
+            "coverage_2sigma": band_coverage(
+                record.states, prediction.means, prediction.covs, gp.noise_variance()
+            ),
+            "coverage_2sigma_latent": band_coverage(
+                record.states, prediction.means, prediction.covs
+            ),
             "lbfgs_iterations": best.iterations,
             "lbfgs_restarts": best.restarts,
             "lbfgs_message": best.message,

@@ -72,6 +72,11 @@ class FittedGP:
         hyper = {"gp_" + k: np.asarray(v) for k, v in self.hyperparameters._asdict().items()}
         return hyper | ({} if self.inducing is None else {"gp_inducing": np.asarray(self.inducing)})
 
+    def noise_variance(self) -> np.ndarray:
+        """``(D,)`` the noise variance of each output's GP (what one period adds to the
+        latent function's prediction of the recorded state)."""
+        return np.asarray(noise_variance(self.hyperparameters))
+
     def metrics(self, inducing_inputs: int) -> dict[str, Any]:
         """The GP's entries of a ``metrics.jsonl`` line."""
         hyper = self.hyperparameters
@@ -80,7 +85,7 @@ class FittedGP:
             "gp": {
                 "lengthscales": np.exp(np.asarray(hyper.log_lengthscales)),
                 "signal_std": np.exp(np.asarray(hyper.log_signal_std)),
-                "noise_std": np.sqrt(np.asarray(noise_variance(hyper))),
+                "noise_std": np.sqrt(self.noise_variance()),
                 "log_likelihood": self.fit.log_likelihood,
             },
         }

@@ -110,12 +110,19 @@ def metrics_line(
     return line
 
 
-def band_coverage(states, means, covs, width: float = 2.0) -> float | None:
+def band_coverage(states, means, covs, noise_variance=None, width: float = 2.0) -> float | None:
     """Share of the real states inside the predicted ``width``-sigma band, over the steps
     ``t = 1..H`` and the state coordinates ``i``:
 
-    .. math::  \frac{1}{H D} \\sum_{t=1}^{H} \\sum_{i=1}^{D}
-               \\mathbf{1}\big[|x_{t,i} - m_{t,i}| \\le w \\sqrt{S_{t,ii}}\big].
+    .. math::  \\frac{1}{H D} \\sum_{t=1}^{H} \\sum_{i=1}^{D}
+               \\mathbf{1}\\big[|x_{t,i} - m_{t,i}| \\le w \\sqrt{S_{t,ii} + \\sigma_i^2}\\big].
+
+    ``m_t, S_t`` are the predicted moments of the latent state, as the engine
+    propagates them (PILCO's: no noise added). A recorded state is an observation
+    of it, ``x_t = z_t + epsilon``; with ``noise_variance`` (``sigma^2``, ``(D,)``:
+    the dynamics GP's noise variance, the model's own account of what a period
+    adds beyond the latent function) the band is that of the observation,
+    ``N(m_t, S_t + diag(sigma^2))``; without it (``None``), the latent band.
 
     A calibrated Gaussian prediction puts about 95.4 % of the states inside the
     2-sigma band; an overconfident one fewer. Non-finite states (a failed rollout's
@@ -123,11 +130,13 @@ def band_coverage(states, means, covs, width: float = 2.0) -> float | None:
     """
     x = np.asarray(states, dtype=float)[1:]
     m = np.asarray(means, dtype=float)[1 : len(x) + 1]
-    std = np.sqrt(np.maximum(np.diagonal(np.asarray(covs, dtype=float), axis1=-2, axis2=-1), 0))
+    var = np.diagonal(np.asarray(covs, dtype=float), axis1=-2, axis2=-1)[1 : len(x) + 1]
+    if noise_variance is not None:
+        var = var + np.asarray(noise_variance, dtype=float)
     seen = np.isfinite(x)
     if not seen.any():
         return None
-    inside = np.abs(x - m) <= width * std[1 : len(x) + 1]
+    inside = np.abs(x - m) <= width * np.sqrt(np.maximum(var, 0))
     return float(inside[seen].mean())
 
 
