@@ -8,8 +8,9 @@ rollout, the share of its real states inside two bands
 (:func:`simpilco.learners.recording.band_coverage`):
 
 * ``observed``: the band of a recorded state, the latent band widened by the
-  GP's noise variance, ``m_t +- 2 sqrt(S_t,ii + sigma_i^2)`` (what a run now
-  records as ``coverage_2sigma``);
+  observation noise the GP's noise variance implies (half of it,
+  :func:`simpilco.learners.model_fit.observation_noise`),
+  ``m_t +- 2 sqrt(S_t,ii + sigma_i^2 / 2)`` (what a run records as ``coverage_2sigma``);
 * ``latent``: the latent state's own band, ``m_t +- 2 sqrt(S_t,ii)``.
 
 A calibrated Gaussian prediction covers about 95 %. Per learner and system it
@@ -31,8 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from simpilco.engine import GPHyperparameters, noise_variance
-from simpilco.learners.recording import band_coverage
+from simpilco.learners.model_fit import observation_noise
+from simpilco.learners.recording import band_coverage, stored_gp_optimum
 from simpilco.runs import RunDirectoryError, read_run
 
 BANDS = ("observed", "latent")
@@ -50,9 +51,9 @@ def _runs(paths: list[str]):
 def rollout_coverage(run_path: Path, record) -> dict[str, float | None]:
     """Both bands' coverage of one policy rollout, from its policy file."""
     with np.load(run_path / record.policy_file) as policy:
-        means, covs = policy["predicted_means"], policy["predicted_covs"]
-        hyper = GPHyperparameters(*(policy["gp_" + f] for f in GPHyperparameters._fields))
-    noise = np.asarray(noise_variance(hyper))
+        stored = dict(policy)
+    means, covs = stored["predicted_means"], stored["predicted_covs"]
+    noise = observation_noise(stored_gp_optimum(stored))
     return {
         "observed": band_coverage(record.states, means, covs, noise),
         "latent": band_coverage(record.states, means, covs),

@@ -374,6 +374,38 @@ def test_linear_policy_without_angles_is_exact(seed, D, F):
     assert_moments_match_mc(mm, cov, mc_moments(x, u))
 
 
+@pytest.mark.parametrize("seed,D,F", [(64, 2, 1), (65, 4, 2)])
+def test_a_policy_acting_on_a_noisy_observation_is_exact_for_a_linear_policy(seed, D, F):
+    """state_control_moments with observation noise: the joint of the latent state ``x`` and
+    ``u = squash(W (x + e) + b)``, ``e ~ N(0, diag(sigma^2))`` independent, against Monte
+    Carlo (exact for a linear policy, so 5 SE); the noise-free joint is visibly different."""
+    from simpilco.engine.propagation import state_control_moments
+
+    rng = np.random.default_rng(seed)
+    policy = LinearPolicy(D, F, u_max=2.0)
+    params = LinearParams(jnp.asarray(rng.standard_normal((F, D))), jnp.asarray(rng.normal(size=F)))
+    mean = rng.standard_normal(D)
+    cov = random_cov(rng, np.ones(D), spread=0.4)
+    noise = rng.uniform(0.3, 0.6, D) ** 2
+    zeros_x, zeros_u = jnp.zeros(D), jnp.zeros(F)
+    q_mean, q_cov, _ = state_control_moments(
+        policy, params, jnp.asarray(mean), jnp.asarray(cov), zeros_x, zeros_u, jnp.asarray(noise)
+    )
+    x = sample_gaussian(rng, mean, cov)
+    y = x + np.sqrt(noise) * rng.standard_normal(x.shape)
+    u = np.asarray(jax.vmap(policy, in_axes=(None, 0))(params, jnp.asarray(y)))
+    stats = mc_moments(x, u)
+    assert_mc_close("mean", *stats["mean"], q_mean[D:], N_SE)
+    assert_mc_close("cov", *stats["cov"], q_cov[D:, D:], N_SE)
+    assert_mc_close("cross-cov", *stats["cross"], q_cov[:D, D:], N_SE)
+    np.testing.assert_array_equal(q_cov[:D, :D], cov)
+    _, plain_cov, _ = state_control_moments(
+        policy, params, jnp.asarray(mean), jnp.asarray(cov), zeros_x, zeros_u
+    )
+    est, se = stats["cov"]
+    assert np.abs(np.asarray(plain_cov[D:, D:]) - est).max() > 10 * se.max()
+
+
 def _relative_errors(mm, cov, stats):
     """``(errors, standard errors)`` of mean, cov and cross-cov (MC vs ``mm``), each
     divided by the standard deviations involved: std u for the mean,

@@ -289,6 +289,35 @@ def test_step_with_policy_and_angles_close_to_monte_carlo():
     assert err_small <= 0.5 * err_big + 5.0 * se, (err_big, err_small, se)
 
 
+def test_a_policy_acting_on_noisy_observations_moves_the_next_state_as_monte_carlo_does():
+    """One step of an affine ``f`` under a linear policy that sees ``x_0 + e``,
+    ``e ~ N(0, diag(sigma_o^2))``: every moment is exact (5 SE), and the noise the policy
+    sees shows in the next state's spread (the noise-free prediction misses it)."""
+    from simpilco.engine import LinearParams, LinearPolicy, SaturatingCost
+
+    cost = SaturatingCost(jnp.eye(2), jnp.zeros(2), jnp.asarray(1.0))
+    rng = np.random.default_rng(12)
+    policy = LinearPolicy(2, 1, u_max=2.0)
+    params = LinearParams(jnp.asarray([[-1.5, 2.0]]), jnp.asarray([0.3]))
+    noise = np.array([0.3, 0.2]) ** 2
+    init = Gaussian(jnp.asarray([0.2, -0.4]), jnp.asarray([[0.04, 0.01], [0.01, 0.09]]))
+
+    def predict_one(observation_noise):
+        model = ResidualDynamics(linear_step, None, 1, (), observation_noise=observation_noise)
+        return evaluate_policy(policy, params, model, cost, init, gradient=False).prediction
+
+    noisy = predict_one(jnp.asarray(noise))
+    x0 = sample_gaussian(rng, np.asarray(init.mean), np.asarray(init.cov))
+    seen = x0 + np.sqrt(noise) * rng.standard_normal(x0.shape)
+    u = np.asarray(jax.vmap(policy, in_axes=(None, 0))(params, jnp.asarray(seen)))
+    x1 = np.asarray(_f_of_z(linear_step)(jnp.asarray(np.hstack([x0, u]))))
+    stats = mc_moments(x0, x1)
+    assert_mc_close("mean", *stats["mean"], noisy.means[1], 5.0)
+    assert_mc_close("cov", *stats["cov"], noisy.covs[1], 5.0)
+    est, se = stats["cov"]
+    assert np.abs(np.asarray(predict_one(None).covs[1]) - est).max() > 10 * se.max()
+
+
 def _tiny_gp(n_inputs: int = 3):
     """A GP with 2 outputs whose prediction is ~0 (signal std 1e-6, zero targets)."""
     X = np.random.default_rng(5).standard_normal((10, n_inputs))

@@ -239,6 +239,7 @@ def test_correction_options_are_checked_and_older_runs_keep_their_model():
     old = LearnerConfig.from_dict({"learner": "residual"}).options
     assert (old.correction, old.replan) == ("none", False)
     assert old.replan_generations == 0  # replanned with the first search's budget
+    assert not old.noisy_observations  # its policies acted on the latent state
     with_force = LearnerConfig.from_dict({"learner": "residual", "correction": "force"}).options
     assert with_force.held_force
     unheld = LearnerConfig.from_dict({"learner": "residual", "held_force": False}).options
@@ -247,6 +248,9 @@ def test_correction_options_are_checked_and_older_runs_keep_their_model():
     assert (default.correction, default.replan) == ("force", True)
     assert not default.held_force
     assert default.replan_select == "sampled"
+    assert default.noisy_observations
+    with pytest.raises(ConfigError, match="noisy_observations must be true or false"):
+        LearnerConfig.build(learner="residual", noisy_observations="maybe")
 
 
 def test_residual_with_the_force_resumes_to_the_same_result(tiny_run, tmp_path):

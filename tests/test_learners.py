@@ -98,7 +98,7 @@ def test_difference_run_writes_every_record(difference_run):
             np.load(out / "rollouts" / "rollout_001.npz") as r,
         ):
             var = np.diagonal(p["predicted_covs"], axis1=1, axis2=2)
-            noise = np.exp(2 * p["gp_log_noise_std"])
+            noise = np.exp(2 * p["gp_log_noise_std"]) / 2  # two observations per target
             error = np.abs(r["states"] - p["predicted_means"])[1:]
             latent, observed = error <= 2 * np.sqrt(var[1:]), error <= 2 * np.sqrt(var[1:] + noise)
         assert lines[1]["coverage_2sigma_latent"] == pytest.approx(latent.mean())

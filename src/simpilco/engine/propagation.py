@@ -121,20 +121,34 @@ def dynamics_features(
     return jnp.concatenate([out, features(jnp.asarray(reference_states), angles)], axis=-1)
 
 
-def state_control_moments(policy, prepared, mean, cov, ref_x, ref_u):
+def state_control_moments(policy, prepared, mean, cov, ref_x, ref_u, observation_noise=None):
     """Steps 1-2: the joint ``q = [s_t, u^D_t]`` of ``s_t ~ N(mean, cov)``.
+
+    With ``observation_noise`` (``(D,)`` variances ``sigma_o^2``) the policy acts on
+    an observation ``y_t = s_t + e_t``, ``e_t ~ N(0, diag(sigma_o^2))`` independent of
+    ``s_t``: its moments are taken at ``N(mean, cov + diag(sigma_o^2))`` and, since
+    ``E[s_t | y_t]`` is linear in ``y_t`` with ``Cov[s_t, y_t] = cov``,
+
+    .. math::  \\mathrm{Cov}[s_t, u_t] = \\mathrm{Cov}[s_t, y_t]\\, \\mathrm{Cov}[y_t]^{-1}
+               \\mathrm{Cov}[y_t, u_t] = \\Sigma\\, V_u,
+
+    ``V_u`` the policy's input-output matrix at the noisy input (exact, as the
+    noise-free case is).
 
     Args:
         policy: static policy description; ``prepared`` its
             :meth:`prepare`-d parameters.
         mean, cov: moments of ``s_t``.
         ref_x, ref_u: the reference ``x^A_t``, ``u^A_t`` (zeros: ``q = [x_t, u_t]``).
+        observation_noise: ``(D,)`` noise variance of the state the policy sees, or
+            ``None`` (the policy sees ``s_t`` itself, as in PILCO).
 
     Returns:
         ``(q_mean, q_cov, u)``: the joint's moments and the policy's
         :class:`MomentMatch` of ``u^R_t``.
     """
-    u: MomentMatch = policy.moments_prepared(prepared, mean + ref_x, cov)
+    seen = cov if observation_noise is None else cov + jnp.diag(observation_noise)
+    u: MomentMatch = policy.moments_prepared(prepared, mean + ref_x, seen)
     cross_su = cov @ u.input_output
     q_mean = jnp.concatenate([mean, u.mean - ref_u])
     q_cov = jnp.block([[cov, cross_su], [cross_su.T, u.cov]])

@@ -13,7 +13,9 @@ residuals ``x_{t+1} - f(x_t, u_t)`` of real data with inputs
 **One step.** From ``x_t ~ N(m, S)`` the policy's moments and
 ``Cov[x_t, u_t] = S V_u`` give the joint ``z = [x_t, u_t] ~ N(m_z, S_z)``
 (``n = D + F``), exactly as in :mod:`simpilco.engine.propagation`
-(:func:`~simpilco.engine.propagation.state_control_moments`). Then:
+(:func:`~simpilco.engine.propagation.state_control_moments`; with
+``observation_noise`` the policy acts on ``x_t`` plus independent noise of
+that variance, its moments taken at ``N(m, S + diag(sigma_o^2))``). Then:
 
 *Simplified model*, mean ``mu_f``, covariance ``Sigma_f`` and
 ``C_zf = Cov[z, f]``, by one of two methods:
@@ -258,9 +260,13 @@ def residual_moments(
     )
 
 
-def _step(policy, angles, prepared, gp, mean, cov, ref_x, ref_u, *, simplified, method):
+def _step(
+    policy, angles, prepared, gp, mean, cov, ref_x, ref_u, *, simplified, method, observation_noise
+):
     """:func:`~simpilco.engine.propagation.scan_prediction`'s step for the residual model."""
-    z_mean, z_cov, u = state_control_moments(policy, prepared, mean, cov, ref_x, ref_u)
+    z_mean, z_cov, u = state_control_moments(
+        policy, prepared, mean, cov, ref_x, ref_u, observation_noise
+    )
     if gp is None:  # g = 0: the simplified model alone
         nxt = _simplified_moments(simplified, z_mean, z_cov, mean.shape[0], method)
     else:
@@ -288,6 +294,9 @@ class ResidualDynamics:
         horizon: number of steps ``H``.
         angles: indices of the state's angle coordinates.
         method: ``"linearise"`` or ``"unscented"``.
+        observation_noise: ``(D,)`` noise variance of the state the policy acts on
+            (:func:`~simpilco.engine.propagation.state_control_moments`), traced, or
+            ``None``: the policy sees the latent state, as in PILCO.
     """
 
     simplified: Simplified
@@ -295,6 +304,7 @@ class ResidualDynamics:
     horizon: int
     angles: tuple[int, ...]
     method: str = "linearise"
+    observation_noise: jnp.ndarray | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "simplified", simplified_model(self.simplified))
@@ -306,12 +316,19 @@ class ResidualDynamics:
         """``horizon`` steps of ``f + g`` from ``init``, the distribution of ``x_0``, in
         :func:`~simpilco.engine.propagation.scan_prediction` (the zero reference)."""
         reference = zero_reference(self.horizon, init.mean.shape[0], policy.control_dim)
-        step = partial(_step, simplified=self.simplified, method=self.method)
+        step = partial(
+            _step,
+            simplified=self.simplified,
+            method=self.method,
+            observation_noise=self.observation_noise,
+        )
         return scan_prediction(policy, self.angles, params, self.gp, cost, init, reference, step)
 
     def tree_flatten(self):
-        return (self.simplified, self.gp), (self.horizon, self.angles, self.method)
+        traced = (self.simplified, self.gp, self.observation_noise)
+        return traced, (self.horizon, self.angles, self.method)
 
     @classmethod
     def tree_unflatten(cls, static, traced) -> ResidualDynamics:
-        return cls(*traced, *static)
+        simplified, gp, observation_noise = traced
+        return cls(simplified, gp, *static, observation_noise)

@@ -30,7 +30,7 @@ from simpilco.engine import RBFParams, RBFPolicy, SaturatingCost
 from simpilco.learners.compile_watch import CompileWatch
 from simpilco.learners.config import LearnerConfig
 from simpilco.learners.context import LearningContext
-from simpilco.learners.model_fit import fit_dynamics_gp
+from simpilco.learners.model_fit import fit_dynamics_gp, observation_noise
 from simpilco.learners.options import CMAOptions
 from simpilco.learners.policy_search import default_policy_iterations
 from simpilco.learners.progress import Reporter
@@ -245,7 +245,10 @@ class _Loop:
         extra = {
             "predicted_J": best.J,
             "coverage_2sigma": band_coverage(
-                record.states, prediction.means, prediction.covs, gp.noise_variance()
+                record.states,
+                prediction.means,
+                prediction.covs,
+                observation_noise(gp.hyperparameters),
             ),
             "coverage_2sigma_latent": band_coverage(
                 record.states, prediction.means, prediction.covs

@@ -28,7 +28,7 @@ from simpilco.engine import (
 )
 from simpilco.learners.context import LearningContext
 
-__all__ = ["FittedGP", "fit_dynamics_gp", "gp_padding"]
+__all__ = ["FittedGP", "fit_dynamics_gp", "gp_padding", "observation_noise"]
 
 
 def gp_padding(n: int, horizon: int) -> int:
@@ -72,11 +72,6 @@ class FittedGP:
         hyper = {"gp_" + k: np.asarray(v) for k, v in self.hyperparameters._asdict().items()}
         return hyper | ({} if self.inducing is None else {"gp_inducing": np.asarray(self.inducing)})
 
-    def noise_variance(self) -> np.ndarray:
-        """``(D,)`` the noise variance of each output's GP (what one period adds to the
-        latent function's prediction of the recorded state)."""
-        return np.asarray(noise_variance(self.hyperparameters))
-
     def metrics(self, inducing_inputs: int) -> dict[str, Any]:
         """The GP's entries of a ``metrics.jsonl`` line."""
         hyper = self.hyperparameters
@@ -85,7 +80,7 @@ class FittedGP:
             "gp": {
                 "lengthscales": np.exp(np.asarray(hyper.log_lengthscales)),
                 "signal_std": np.exp(np.asarray(hyper.log_signal_std)),
-                "noise_std": np.sqrt(self.noise_variance()),
+                "noise_std": np.sqrt(np.asarray(noise_variance(hyper))),
                 "log_likelihood": self.fit.log_likelihood,
             },
         }
@@ -95,6 +90,14 @@ class FittedGP:
                 "negative_log_likelihood": self.sparse_nll,
             }
         return line
+
+
+def observation_noise(hyper: GPHyperparameters) -> np.ndarray:
+    """``(D,)`` the variance of the noise on a recorded state, as a dynamics GP with
+    hyperparameters ``hyper`` reads: ``sigma_n^2 / 2``. A target ``x_{t+1} - f(x_t, u_t)``
+    holds the noise of two observations, ``e_{t+1} - (df/dx) e_t`` with ``df/dx ~= I``
+    over a period (the reading of PILCO's ``propagate.m``, where it is left out)."""
+    return np.asarray(noise_variance(hyper)) / 2.0
 
 
 def fit_dynamics_gp(

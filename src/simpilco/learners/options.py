@@ -139,6 +139,12 @@ class ResidualOptions:
         "hold the fitted force at its value at the start of each control period instead of "
         "letting it act along the integration (the model of version 0.1.0's first runs)",
     )
+    noisy_observations: bool = option_field(
+        True,
+        "the prediction lets the policy act on the state plus the noise the GP learned "
+        "(half its noise variance: a residual target holds two observations' noise), as the "
+        "real policy acts on a measured state; false: on the latent state, as PILCO",
+    )
     replan: bool = option_field(
         True,
         "each iteration also runs CMA-ES on the corrected model and chooses the policy to run "

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from simpilco.learners.recording import predicted_observation
 from simpilco.learners.strategies import strategy
 from simpilco.runs import RolloutRecord, RunDirectory
 from simpilco.systems import System
@@ -94,6 +95,8 @@ def draw_rollout(
     """
     plt = _pyplot()
     prediction = run.load_arrays(record.policy_file) if record.kind == "policy" else None
+    if prediction is not None:
+        observed_means, observed_variances = predicted_observation(prediction)
     label = reference_label(run.config.learner, record.kind)
     reference = run.load_arrays("reference.npz") if label is not None else None
     t = record.times
@@ -103,8 +106,8 @@ def draw_rollout(
     for i, ax in zip(coordinates, axes[:D], strict=True):
         ax.plot(t, record.states[:, i], color="C0", lw=1.5, label="real (observed)")
         if prediction is not None:
-            mean = prediction["predicted_means"][:, i]
-            std = np.sqrt(np.maximum(prediction["predicted_covs"][:, i, i], 0.0))
+            mean = observed_means[:, i]
+            std = np.sqrt(np.maximum(observed_variances[:, i], 0.0))
             ax.plot(t, mean, color="C1", lw=1.2, label="predicted mean")
             ax.fill_between(
                 t,

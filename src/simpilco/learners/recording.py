@@ -9,7 +9,7 @@ last GP optimum back from the policy files.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import jax.numpy as jnp
@@ -17,6 +17,7 @@ import numpy as np
 
 from simpilco.engine import GPHyperparameters, RBFParams
 from simpilco.learners.context import LearningContext
+from simpilco.learners.model_fit import observation_noise
 from simpilco.runs import RolloutRecord, RunDirectory
 
 __all__ = [
@@ -24,7 +25,9 @@ __all__ = [
     "last_gp_optimum",
     "latest_policy_params",
     "metrics_line",
+    "predicted_observation",
     "record_real_rollout",
+    "stored_gp_optimum",
 ]
 
 
@@ -119,10 +122,10 @@ def band_coverage(states, means, covs, noise_variance=None, width: float = 2.0) 
 
     ``m_t, S_t`` are the predicted moments of the latent state, as the engine
     propagates them (PILCO's: no noise added). A recorded state is an observation
-    of it, ``x_t = z_t + epsilon``; with ``noise_variance`` (``sigma^2``, ``(D,)``:
-    the dynamics GP's noise variance, the model's own account of what a period
-    adds beyond the latent function) the band is that of the observation,
-    ``N(m_t, S_t + diag(sigma^2))``; without it (``None``), the latent band.
+    of it, ``x_t = z_t + epsilon``; with ``noise_variance`` (``sigma^2``, ``(D,)``,
+    the observation noise the model assumes:
+    :func:`~simpilco.learners.model_fit.observation_noise`) the band is that of the
+    observation, ``N(m_t, S_t + diag(sigma^2))``; without it (``None``), the latent band.
 
     A calibrated Gaussian prediction puts about 95.4 % of the states inside the
     2-sigma band; an overconfident one fewer. Non-finite states (a failed rollout's
@@ -140,16 +143,33 @@ def band_coverage(states, means, covs, noise_variance=None, width: float = 2.0) 
     return float(inside[seen].mean())
 
 
+def stored_gp_optimum(stored: Mapping[str, np.ndarray]) -> GPHyperparameters | None:
+    """The GP optimum saved in a policy file's arrays (``None``: a file written before
+    the optimum was kept)."""
+    names = ["gp_" + f for f in GPHyperparameters._fields]
+    if not all(name in stored for name in names):
+        return None
+    return GPHyperparameters(*(jnp.asarray(stored[name]) for name in names))
+
+
+def predicted_observation(stored: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """``(means, variances)``, each ``(H + 1, D)``: the prediction saved in a policy file
+    for a recorded state, the latent moments ``m_t``, ``diag S_t`` plus the observation
+    noise of the GP it was optimised on (:func:`~simpilco.learners.model_fit.observation_noise`;
+    none added for a file without the GP optimum)."""
+    variances = np.diagonal(np.asarray(stored["predicted_covs"]), axis1=-2, axis2=-1)
+    hyper = stored_gp_optimum(stored)
+    if hyper is not None:
+        variances = variances + observation_noise(hyper)
+    return np.asarray(stored["predicted_means"]), variances
+
+
 def last_gp_optimum(run: RunDirectory, records: list[RolloutRecord]) -> GPHyperparameters | None:
     """The GP optimum of the last policy, saved with it before it ran (``None``: no
     policy yet, or one written before the optimum was kept)."""
     for record in reversed(records):
         if record.kind == "policy":
-            stored = run.load_arrays(record.policy_file)
-            names = ["gp_" + f for f in GPHyperparameters._fields]
-            if not all(name in stored for name in names):
-                return None
-            return GPHyperparameters(*(jnp.asarray(stored[name]) for name in names))
+            return stored_gp_optimum(run.load_arrays(record.policy_file))
     return None
 
 

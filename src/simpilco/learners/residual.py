@@ -70,12 +70,15 @@ class ResidualFrame:
         horizon: steps ``H`` of a rollout.
         init: the initial-state distribution.
         method: how ``f`` is moment-matched: ``"linearise"`` or ``"unscented"``.
+        observation_noise: ``(D,)`` noise variance of the state the policy acts on in the
+            prediction, or ``None`` (it acts on the latent state).
     """
 
     simplified_step: Callable[[jax.Array, jax.Array], jax.Array]
     horizon: int
     init: Gaussian
     method: str = "linearise"
+    observation_noise: np.ndarray | None = None
 
     @classmethod
     def for_system(cls, system, method: str = "linearise") -> ResidualFrame:
@@ -109,4 +112,7 @@ class ResidualFrame:
     def dynamics(self, gp, angles: Sequence[int]) -> ResidualDynamics:
         """The engine's residual model with GP ``gp`` (``None``: the simplified model alone),
         propagated from :attr:`init` by :func:`~simpilco.engine.evaluate_policy`."""
-        return ResidualDynamics(self.simplified_step, gp, self.horizon, tuple(angles), self.method)
+        noise = None if self.observation_noise is None else jnp.asarray(self.observation_noise)
+        return ResidualDynamics(
+            self.simplified_step, gp, self.horizon, tuple(angles), self.method, noise
+        )

@@ -13,12 +13,13 @@ Each iteration improves the policy by L-BFGS from the previous one and, with
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 from simpilco.learners.cma_start import cma_first_policy
 from simpilco.learners.config import LearnerConfig
 from simpilco.learners.context import LearningContext
 from simpilco.learners.correction import CorrectedSystem, fit_correction
-from simpilco.learners.model_fit import FittedGP
+from simpilco.learners.model_fit import FittedGP, observation_noise
 from simpilco.learners.policy_search import lbfgs_search
 from simpilco.learners.replan import replan
 from simpilco.learners.residual import ResidualFrame
@@ -64,6 +65,9 @@ class Residual:
 
     def improve(self, ctx, learned: LearnedModel, gp: FittedGP, start, index: int) -> Improvement:
         clock = time.perf_counter()
+        if ctx.config.options.noisy_observations:
+            noise = observation_noise(gp.hyperparameters)
+            learned = replace(learned, model=replace(learned.model, observation_noise=noise))
         warm = lbfgs_search(ctx, learned.model, gp.dynamics, start, index)
         options = ctx.config.options
         if options.correction != "force" or not options.replan:
