@@ -100,8 +100,9 @@ def detail_table(by_learner: dict[str, list[RunData]]) -> list[str]:
     lines += [
         "",
         "Median [interquartile range] over seeds; the 2σ band column is each run's share of "
-        "real states inside the predicted mean ± 2σ over its policy rollouts (a calibrated "
-        "prediction: about 95 %). Rollout budget "
+        "real states inside the predicted mean ± 2σ of an observation (the predicted state's "
+        "spread plus the measurement noise the GP learned) over its policy rollouts (a "
+        "calibrated prediction: about 95 %). Rollout budget "
         + ", ".join(f"`{k}` {_budget(v)}" for k, v in by_learner.items() if v)
         + " real rollouts (initial ones included).",
     ]
