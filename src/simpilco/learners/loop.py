@@ -30,12 +30,12 @@ from simpilco.engine import RBFParams, RBFPolicy, SaturatingCost
 from simpilco.learners.compile_watch import CompileWatch
 from simpilco.learners.config import LearnerConfig
 from simpilco.learners.context import LearningContext
-from simpilco.learners.model_fit import fit_dynamics_gp, observation_noise
+from simpilco.learners.model_fit import fit_dynamics_gp
 from simpilco.learners.options import CMAOptions
 from simpilco.learners.policy_search import default_policy_iterations
 from simpilco.learners.progress import Reporter
 from simpilco.learners.recording import (
-    band_coverage,
+    coverage_metrics,
     last_gp_optimum,
     latest_policy_params,
     metrics_line,
@@ -244,15 +244,7 @@ class _Loop:
         record = self._rollout(index, "policy", best.params, policy_file)
         extra = {
             "predicted_J": best.J,
-            "coverage_2sigma": band_coverage(
-                record.states,
-                prediction.means,
-                prediction.covs,
-                observation_noise(gp.hyperparameters),
-            ),
-            "coverage_2sigma_latent": band_coverage(
-                record.states, prediction.means, prediction.covs
-            ),
+            **coverage_metrics(record.states, prediction, gp.hyperparameters),
             "lbfgs_iterations": best.iterations,
             "lbfgs_restarts": best.restarts,
             "lbfgs_message": best.message,

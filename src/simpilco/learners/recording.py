@@ -22,6 +22,7 @@ from simpilco.runs import RolloutRecord, RunDirectory
 
 __all__ = [
     "band_coverage",
+    "coverage_metrics",
     "last_gp_optimum",
     "latest_policy_params",
     "metrics_line",
@@ -141,6 +142,18 @@ def band_coverage(states, means, covs, noise_variance=None, width: float = 2.0) 
         return None
     inside = np.abs(x - m) <= width * np.sqrt(np.maximum(var, 0))
     return float(inside[seen].mean())
+
+
+def coverage_metrics(states, prediction, hyper: GPHyperparameters) -> dict[str, float | None]:
+    """A policy rollout's ``metrics.jsonl`` entries on its prediction (``prediction``, a
+    :class:`~simpilco.engine.Prediction`, by a model whose GP has hyperparameters ``hyper``):
+    ``coverage_2sigma``, the :func:`band_coverage` of an observation, and
+    ``coverage_2sigma_latent``, of the latent state."""
+    means, covs = prediction.means, prediction.covs
+    return {
+        "coverage_2sigma": band_coverage(states, means, covs, observation_noise(hyper)),
+        "coverage_2sigma_latent": band_coverage(states, means, covs),
+    }
 
 
 def stored_gp_optimum(stored: Mapping[str, np.ndarray]) -> GPHyperparameters | None:

@@ -6,6 +6,9 @@ with a force fitted to the real data (:mod:`~simpilco.learners.correction`;
 ``correction = "none"``: ``f`` itself), ``g`` a GP on the residuals
 ``x_{t+1} - f_W(x_t, u_t)`` of every real transition, as a function of the
 absolute state and control (:class:`~simpilco.learners.residual.ResidualFrame`).
+With ``noisy_observations`` the policy in the prediction acts, as the real one
+does, on a measured state: the latent state plus the observation noise the
+trained GP implies (:func:`~simpilco.learners.model_fit.observation_noise`).
 Each iteration improves the policy by L-BFGS from the previous one and, with
 ``replan``, by a new search on the corrected model (:mod:`~simpilco.learners.replan`).
 """
