@@ -1,0 +1,135 @@
+"""Would another model have predicted the policies that ran better? Prints JSON.
+
+A ``residual`` run's policy files keep what each policy was optimised on: its
+parameters and the GP optimum of that iteration. For each policy rollout of
+the runs under the given paths, this rebuilds that iteration's model from the
+real rollouts before it (the fitted force and the GP posterior with the
+stored hyperparameters, no new fit), predicts the *same* policy under each
+variant of the model, and judges every prediction against the real rollout
+that followed (:func:`simpilco.learners.recording.band_coverage`): the
+predicted ``J`` against the realised cost, and the share of real states inside
+the 2-sigma band of an observation and of the latent state. The variants:
+
+* ``latent``: the policy acts on the latent state (PILCO's propagation);
+* ``noisy``: it acts on the state plus the observation noise the GP implies
+  (``noisy_observations``);
+* ``noisy-unscented``: as ``noisy``, with the simplified model moment-matched by
+  the unscented transform instead of linearisation.
+
+The variant a run was made with must reproduce its own saved prediction; the
+``as_run_J`` entry is the check. The same policies under each model separate
+what the model predicts from what the search chose.
+
+Usage::
+
+    .venv/bin/python perf/repredict.py bench/user/runs/residual/mountain-car
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+from _output import print_results
+
+from simpilco.engine import RBFParams, RBFPolicy, SaturatingCost, make_data, posterior
+from simpilco.engine.sparse_gp import fitc_posterior
+from simpilco.learners.api import open_run
+from simpilco.learners.context import LearningContext
+from simpilco.learners.loop import run_centres
+from simpilco.learners.model_fit import gp_padding, observation_noise
+from simpilco.learners.policy_search import evaluate
+from simpilco.learners.progress import Reporter
+from simpilco.learners.recording import band_coverage, stored_gp_optimum
+from simpilco.learners.strategies import strategy
+from simpilco.runs import RunDirectoryError
+from simpilco.runs.layout import read_rollouts
+from simpilco.systems import get_system
+
+VARIANTS = {
+    "latent": {"noisy": False, "method": "linearise"},
+    "noisy": {"noisy": True, "method": "linearise"},
+    "noisy-unscented": {"noisy": True, "method": "unscented"},
+}
+
+
+def _context(path: Path) -> LearningContext:
+    run = open_run(path)
+    config = run.config
+    system = get_system(config.system, **config.system_overrides)
+    policy = RBFPolicy.for_system(system, run_centres(run, system))
+    cost = SaturatingCost.from_spec(system.cost)
+    return LearningContext(run, config, system, Reporter(quiet=True), policy, cost)
+
+
+def repredict_run(path: Path) -> list[dict]:
+    """One entry per policy rollout of the ``residual`` run ``path``."""
+    ctx = _context(path)
+    if ctx.config.learner != "residual":
+        return []
+    learner = strategy("residual")
+    records = read_rollouts(path)
+    rows = []
+    for record in records:
+        if record.kind != "policy":
+            continue
+        usable = [(r.states, r.controls) for r in records[: record.index] if not r.failed]
+        learned = learner.learn_model(ctx, None, usable)
+        inputs, targets = learned.model.training_data(usable, ctx.angles)
+        stored = ctx.run.load_arrays(record.policy_file)
+        hyper = stored_gp_optimum(stored)
+        data = make_data(inputs, targets, gp_padding(len(inputs), ctx.system.horizon))
+        if "gp_inducing" in stored:
+            gp = fitc_posterior(data, hyper, stored["gp_inducing"])
+        else:
+            gp = posterior(data, hyper)
+        params = RBFParams(*(stored[name] for name in RBFParams._fields))
+        noise = observation_noise(hyper)
+        realised = float(np.nansum(ctx.system.cost_of(record.states)[1:]))
+        row = {"rollout": record.index, "realised_cost": round(realised, 3)}
+        options = ctx.config.options
+        for name, variant in VARIANTS.items():
+            frame = replace(
+                learned.model,
+                method=variant["method"],
+                observation_noise=noise if variant["noisy"] else None,
+            )
+            result = evaluate(ctx, frame, gp, params)
+            means, covs = result.prediction.means, result.prediction.covs
+            row[name] = {
+                "J": round(result.J, 3),
+                "observed": round(band_coverage(record.states, means, covs, noise), 4),
+                "latent": round(band_coverage(record.states, means, covs), 4),
+            }
+            as_run = (variant["noisy"], variant["method"]) == (
+                getattr(options, "noisy_observations", False),
+                options.residual_moments,
+            )
+            if as_run:
+                row["as_run_J"] = {"saved": round(float(stored["predicted_J"]), 3), "variant": name}
+        rows.append(row)
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("paths", nargs="+", help="benchmark or run directories")
+    args = parser.parse_args()
+    results = {}
+    for root in args.paths:
+        for config in sorted(Path(root).rglob("config.json")):
+            try:
+                rows = repredict_run(config.parent)
+            except RunDirectoryError as exc:
+                print(f"skipped: {exc}", file=sys.stderr)
+                continue
+            if rows:
+                results[str(config.parent)] = rows
+    print_results(results)
+
+
+if __name__ == "__main__":
+    main()
