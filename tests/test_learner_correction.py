@@ -4,6 +4,7 @@ the forced step, the fit against the physics it should recover, the loop's recor
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -186,6 +187,21 @@ def test_residual_run_on_a_tiny_budget(tiny_run):
     assert result.summary["learner"] == "residual"
     with np.load(result.run_dir / "policies" / "policy_001.npz") as z:
         assert z["predicted_means"].shape == (11, 2)
+
+
+def test_a_run_predicted_again_from_its_files_reproduces_what_it_saved(tiny_run):
+    """perf/repredict.py rebuilds an iteration's model from the run directory alone: the
+    variant the run was made with gives back its saved J and its recorded coverage."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "perf"))
+    from repredict import repredict_run
+
+    result, lines = tiny_run
+    (row,) = repredict_run(Path(result.run_dir))
+    assert row["as_run_J"]["variant"] == "noisy"  # the default: the policy sees measurements
+    assert row["noisy"]["J"] == pytest.approx(row["as_run_J"]["saved"], abs=2e-3)
+    assert row["noisy"]["observed"] == pytest.approx(lines[1]["coverage_2sigma"], abs=1e-4)
 
 
 def test_residual_iteration_records_the_force(tiny_run):
