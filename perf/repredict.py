@@ -14,7 +14,11 @@ the 2-sigma band of an observation and of the latent state. The variants:
 * ``noisy``: it acts on the state plus the observation noise the GP implies
   (``noisy_observations``);
 * ``noisy-unscented``: as ``noisy``, with the simplified model moment-matched by
-  the unscented transform instead of linearisation.
+  the unscented transform instead of linearisation;
+* ``noisy-floored``: as ``noisy``, with each output's GP signal standard deviation
+  raised to at least the spread of the uncorrected model's one-step errors on the
+  data (``correction.error_std_before``): a GP that, away from the data, is as unsure
+  as the simplified model is wrong.
 
 The variant a run was made with must reproduce its own saved prediction; the
 ``as_run_J`` entry is the check. The same policies under each model separate
@@ -45,7 +49,7 @@ from simpilco.learners.policy_search import evaluate
 from simpilco.learners.progress import Reporter
 from simpilco.learners.recording import band_coverage, stored_gp_optimum
 from simpilco.learners.strategies import strategy
-from simpilco.runs import RunDirectoryError
+from simpilco.runs import RunDirectoryError, read_run
 from simpilco.runs.layout import read_rollouts
 from simpilco.systems import get_system
 
@@ -53,6 +57,7 @@ VARIANTS = {
     "latent": {"noisy": False, "method": "linearise"},
     "noisy": {"noisy": True, "method": "linearise"},
     "noisy-unscented": {"noisy": True, "method": "unscented"},
+    "noisy-floored": {"noisy": True, "method": "linearise", "floored": True},
 }
 
 
@@ -65,13 +70,30 @@ def _context(path: Path) -> LearningContext:
     return LearningContext(run, config, system, Reporter(quiet=True), policy, cost)
 
 
+def _posteriors(ctx, stored, inputs, targets, correction):
+    """The iteration's GP posterior with the stored optimum, and the floored one (``None``
+    without a fitted force or for a sparse GP)."""
+    hyper = stored_gp_optimum(stored)
+    data = make_data(inputs, targets, gp_padding(len(inputs), ctx.system.horizon))
+    if "gp_inducing" in stored:
+        return fitc_posterior(data, hyper, stored["gp_inducing"]), None
+    if correction is None:
+        return posterior(data, hyper), None
+    spread = np.asarray(correction["error_std_before"])
+    floor = np.maximum(np.exp(np.asarray(hyper.log_signal_std)), spread)
+    return posterior(data, hyper), posterior(data, hyper._replace(log_signal_std=np.log(floor)))
+
+
 def repredict_run(path: Path) -> list[dict]:
     """One entry per policy rollout of the ``residual`` run ``path``."""
     ctx = _context(path)
     if ctx.config.learner != "residual":
         return []
+    options = ctx.config.options
+    run_variant = (getattr(options, "noisy_observations", False), options.residual_moments)
     learner = strategy("residual")
     records = read_rollouts(path)
+    metrics = {m.rollout: m.details for m in read_run(path).metrics}
     rows = []
     for record in records:
         if record.kind != "policy":
@@ -80,35 +102,29 @@ def repredict_run(path: Path) -> list[dict]:
         learned = learner.learn_model(ctx, None, usable)
         inputs, targets = learned.model.training_data(usable, ctx.angles)
         stored = ctx.run.load_arrays(record.policy_file)
-        hyper = stored_gp_optimum(stored)
-        data = make_data(inputs, targets, gp_padding(len(inputs), ctx.system.horizon))
-        if "gp_inducing" in stored:
-            gp = fitc_posterior(data, hyper, stored["gp_inducing"])
-        else:
-            gp = posterior(data, hyper)
+        correction = metrics[record.index].get("correction")
+        gp, floored = _posteriors(ctx, stored, inputs, targets, correction)
         params = RBFParams(*(stored[name] for name in RBFParams._fields))
-        noise = observation_noise(hyper)
+        noise = observation_noise(stored_gp_optimum(stored))
         realised = float(np.nansum(ctx.system.cost_of(record.states)[1:]))
         row = {"rollout": record.index, "realised_cost": round(realised, 3)}
-        options = ctx.config.options
         for name, variant in VARIANTS.items():
+            model_gp = floored if variant.get("floored") else gp
+            if model_gp is None:
+                continue
             frame = replace(
                 learned.model,
                 method=variant["method"],
                 observation_noise=noise if variant["noisy"] else None,
             )
-            result = evaluate(ctx, frame, gp, params)
+            result = evaluate(ctx, frame, model_gp, params)
             means, covs = result.prediction.means, result.prediction.covs
             row[name] = {
                 "J": round(result.J, 3),
                 "observed": round(band_coverage(record.states, means, covs, noise), 4),
                 "latent": round(band_coverage(record.states, means, covs), 4),
             }
-            as_run = (variant["noisy"], variant["method"]) == (
-                getattr(options, "noisy_observations", False),
-                options.residual_moments,
-            )
-            if as_run:
+            if not variant.get("floored") and (variant["noisy"], variant["method"]) == run_variant:
                 row["as_run_J"] = {"saved": round(float(stored["predicted_J"]), 3), "variant": name}
         rows.append(row)
     return rows
