@@ -5,7 +5,7 @@ the policy file keeps what the model predicted for it before it ran: the
 latent state's means and covariances and the dynamics GP's hyperparameters.
 From these files (so runs of any version are judged alike) this computes, per
 rollout, the share of its real states inside two bands
-(:func:`simpilco.learners.recording.band_coverage`):
+(:func:`simpilco.learners.recording.coverage_metrics`):
 
 * ``observed``: the band of a recorded state, the latent band widened by the
   observation noise the GP's noise variance implies (half of it,
@@ -32,8 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from simpilco.learners.model_fit import observation_noise
-from simpilco.learners.recording import band_coverage, stored_gp_optimum
+from simpilco.learners.recording import coverage_metrics, stored_gp_optimum
 from simpilco.runs import RunDirectoryError, read_run
 
 BANDS = ("observed", "latent")
@@ -52,12 +51,13 @@ def rollout_coverage(run_path: Path, record) -> dict[str, float | None]:
     """Both bands' coverage of one policy rollout, from its policy file."""
     with np.load(run_path / record.policy_file) as policy:
         stored = dict(policy)
-    means, covs = stored["predicted_means"], stored["predicted_covs"]
-    noise = observation_noise(stored_gp_optimum(stored))
-    return {
-        "observed": band_coverage(record.states, means, covs, noise),
-        "latent": band_coverage(record.states, means, covs),
-    }
+    entries = coverage_metrics(
+        record,
+        stored["predicted_means"],
+        stored["predicted_covs"],
+        stored_gp_optimum(stored),
+    )
+    return {"observed": entries["coverage_2sigma"], "latent": entries["coverage_2sigma_latent"]}
 
 
 def summarise(values: list[float]) -> dict[str, float | int]:

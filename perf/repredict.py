@@ -6,7 +6,7 @@ the runs under the given paths, this rebuilds that iteration's model from the
 real rollouts before it (the fitted force and the GP posterior with the
 stored hyperparameters, no new fit), predicts the *same* policy under each
 variant of the model, and judges every prediction against the real rollout
-that followed (:func:`simpilco.learners.recording.band_coverage`): the
+that followed (:func:`simpilco.learners.recording.coverage_metrics`): the
 predicted ``J`` against the realised cost, and the share of real states inside
 the 2-sigma band of an observation and of the latent state. The variants:
 
@@ -39,15 +39,15 @@ from pathlib import Path
 import numpy as np
 from _output import print_results
 
-from simpilco.engine import RBFParams, RBFPolicy, SaturatingCost, make_data, posterior
+from simpilco.engine import RBFParams, make_data, posterior
 from simpilco.engine.sparse_gp import fitc_posterior
 from simpilco.learners.api import open_run
 from simpilco.learners.context import LearningContext
-from simpilco.learners.loop import run_centres
+from simpilco.learners.loop import learning_context
 from simpilco.learners.model_fit import gp_padding, observation_noise
 from simpilco.learners.policy_search import evaluate
 from simpilco.learners.progress import Reporter
-from simpilco.learners.recording import band_coverage, stored_gp_optimum
+from simpilco.learners.recording import coverage_metrics, stored_gp_optimum
 from simpilco.learners.strategies import strategy
 from simpilco.runs import RunDirectoryError, read_run
 from simpilco.runs.layout import read_rollouts
@@ -63,17 +63,13 @@ VARIANTS = {
 
 def _context(path: Path) -> LearningContext:
     run = open_run(path)
-    config = run.config
-    system = get_system(config.system, **config.system_overrides)
-    policy = RBFPolicy.for_system(system, run_centres(run, system))
-    cost = SaturatingCost.from_spec(system.cost)
-    return LearningContext(run, config, system, Reporter(quiet=True), policy, cost)
+    system = get_system(run.config.system, **run.config.system_overrides)
+    return learning_context(run, system, Reporter(quiet=True))
 
 
-def _posteriors(ctx, stored, inputs, targets, correction):
-    """The iteration's GP posterior with the stored optimum, and the floored one (``None``
-    without a fitted force or for a sparse GP)."""
-    hyper = stored_gp_optimum(stored)
+def _posteriors(ctx, stored, hyper, inputs, targets, correction):
+    """The iteration's GP posterior with the stored optimum ``hyper``, and the floored one
+    (``None`` without a fitted force or for a sparse GP)."""
     data = make_data(inputs, targets, gp_padding(len(inputs), ctx.system.horizon))
     if "gp_inducing" in stored:
         return fitc_posterior(data, hyper, stored["gp_inducing"]), None
@@ -103,9 +99,10 @@ def repredict_run(path: Path) -> list[dict]:
         inputs, targets = learned.model.training_data(usable, ctx.angles)
         stored = ctx.run.load_arrays(record.policy_file)
         correction = metrics[record.index].get("correction")
-        gp, floored = _posteriors(ctx, stored, inputs, targets, correction)
+        hyper = stored_gp_optimum(stored)
+        gp, floored = _posteriors(ctx, stored, hyper, inputs, targets, correction)
         params = RBFParams(*(stored[name] for name in RBFParams._fields))
-        noise = observation_noise(stored_gp_optimum(stored))
+        noise = observation_noise(hyper)
         realised = float(np.nansum(ctx.system.cost_of(record.states)[1:]))
         row = {"rollout": record.index, "realised_cost": round(realised, 3)}
         for name, variant in VARIANTS.items():
@@ -118,11 +115,12 @@ def repredict_run(path: Path) -> list[dict]:
                 observation_noise=noise if variant["noisy"] else None,
             )
             result = evaluate(ctx, frame, model_gp, params)
-            means, covs = result.prediction.means, result.prediction.covs
+            prediction = result.prediction
+            entries = coverage_metrics(record, prediction.means, prediction.covs, hyper)
             row[name] = {
                 "J": round(result.J, 3),
-                "observed": round(band_coverage(record.states, means, covs, noise), 4),
-                "latent": round(band_coverage(record.states, means, covs), 4),
+                "observed": round(entries["coverage_2sigma"], 4),
+                "latent": round(entries["coverage_2sigma_latent"], 4),
             }
             if not variant.get("floored") and (variant["noisy"], variant["method"]) == run_variant:
                 row["as_run_J"] = {"saved": round(float(stored["predicted_J"]), 3), "variant": name}

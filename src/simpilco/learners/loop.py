@@ -48,6 +48,7 @@ from simpilco.systems import LearningSystem
 __all__ = [
     "RUN_STATES",
     "LearningResult",
+    "learning_context",
     "resolve_defaults",
     "run_centres",
     "run_learning",
@@ -244,7 +245,7 @@ class _Loop:
         record = self._rollout(index, "policy", best.params, policy_file)
         extra = {
             "predicted_J": best.J,
-            **coverage_metrics(record.states, prediction, gp.hyperparameters),
+            **coverage_metrics(record, prediction.means, prediction.covs, gp.hyperparameters),
             "lbfgs_iterations": best.iterations,
             "lbfgs_restarts": best.restarts,
             "lbfgs_message": best.message,
@@ -335,6 +336,15 @@ def summarise(
     }
 
 
+def learning_context(
+    run: RunDirectory, system: LearningSystem, reporter: Reporter
+) -> LearningContext:
+    """The fixed parts of the run ``run`` of ``system``: its policy's shape and its cost."""
+    policy = RBFPolicy.for_system(system, run_centres(run, system))
+    cost = SaturatingCost.from_spec(system.cost)
+    return LearningContext(run, run.config, system, reporter, policy, cost)
+
+
 def run_learning(
     run: RunDirectory, system: LearningSystem, reporter: Reporter, should_stop=None
 ) -> LearningResult:
@@ -345,9 +355,6 @@ def run_learning(
     complete) and can be continued later with ``resume``. The benchmark
     suite's per-run wall-clock budget uses it.
     """
-    policy = RBFPolicy.for_system(system, run_centres(run, system))
-    ctx = LearningContext(
-        run, run.config, system, reporter, policy, SaturatingCost.from_spec(system.cost)
-    )
+    ctx = learning_context(run, system, reporter)
     with CompileWatch(reporter):
         return _Loop(ctx, strategy(run.config.learner), should_stop).run()

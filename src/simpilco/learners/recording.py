@@ -144,12 +144,14 @@ def band_coverage(states, means, covs, noise_variance=None, width: float = 2.0) 
     return float(inside[seen].mean())
 
 
-def coverage_metrics(states, prediction, hyper: GPHyperparameters) -> dict[str, float | None]:
-    """A policy rollout's ``metrics.jsonl`` entries on its prediction (``prediction``, a
-    :class:`~simpilco.engine.Prediction`, by a model whose GP has hyperparameters ``hyper``):
+def coverage_metrics(
+    record: RolloutRecord, means, covs, hyper: GPHyperparameters
+) -> dict[str, float | None]:
+    """The ``metrics.jsonl`` entries of the policy rollout ``record`` on the prediction
+    ``means``, ``covs`` made for it by a model whose GP has hyperparameters ``hyper``:
     ``coverage_2sigma``, the :func:`band_coverage` of an observation, and
     ``coverage_2sigma_latent``, of the latent state."""
-    means, covs = prediction.means, prediction.covs
+    states = record.states
     return {
         "coverage_2sigma": band_coverage(states, means, covs, observation_noise(hyper)),
         "coverage_2sigma_latent": band_coverage(states, means, covs),
