@@ -204,6 +204,29 @@ def test_a_run_predicted_again_from_its_files_reproduces_what_it_saved(tiny_run)
     assert row["noisy"]["observed"] == pytest.approx(lines[1]["coverage_2sigma"], abs=1e-4)
 
 
+def test_an_iteration_replayed_from_its_files_repeats_its_search(tiny_run):
+    """perf/replan_profile.py rebuilds an iteration (force, GP, start policy) from the run
+    directory and repeats its policy search: the same choice and the same predicted J, with
+    the time of each part of the search."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "perf"))
+    from replan_profile import FIRST_PART, replay
+
+    result, lines = tiny_run
+    (entry,) = replay(Path(result.run_dir), [1])
+    assert entry["chosen"] == lines[1]["replan"]["chosen"]
+    assert entry["predicted_J"] == pytest.approx(lines[1]["predicted_J"], rel=1e-9)
+    parts = entry["parts"]
+    assert {FIRST_PART, "CMA-ES on the corrected model", "choosing on sampled rollouts"} <= set(
+        parts
+    )
+    assert parts["CMA-ES on the corrected model"]["progress_steps"] > 0
+    assert sum(p["seconds"] for p in parts.values() if p["seconds"]) <= (
+        entry["policy_search_seconds"] + parts["GP training"]["seconds"] + 1.0
+    )
+
+
 def test_residual_iteration_records_the_force(tiny_run):
     result, lines = tiny_run
     it = lines[1]

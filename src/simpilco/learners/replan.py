@@ -112,6 +112,7 @@ def _sampled(
     searched = lbfgs_search(ctx, learned.model, dynamics, ctx.params_from_vector(stages[-1]), index)
     record["seconds_lbfgs_replan"] = time.perf_counter() - clock
     clock = time.perf_counter()
+    ctx.reporter.update("choosing on sampled rollouts")
     names = ["cma", *(f"continuation_{s:g}" for s in CONTINUATION_SCALES), "replan", "warm"]
     flats = np.stack(
         [

@@ -71,6 +71,7 @@ class Residual:
         if ctx.config.options.noisy_observations:
             noise = observation_noise(gp.hyperparameters)
             learned = replace(learned, model=replace(learned.model, observation_noise=noise))
+        ctx.reporter.update("L-BFGS from the previous policy")
         warm = lbfgs_search(ctx, learned.model, gp.dynamics, start, index)
         options = ctx.config.options
         if options.correction != "force" or not options.replan:

@@ -1,0 +1,169 @@
+"""Where one ``residual`` learning iteration spends its time, replayed from a run. Prints JSON.
+
+For each ``--rollouts`` index ``i`` of the run (a real rollout made by an
+optimised policy), this rebuilds iteration ``i`` from the run's own files,
+as the learning loop does: the force fitted to the real rollouts before
+``i``, the GP trained on what it leaves (from the previous policy file's
+optimum), and the policy search from the policy that ran at ``i - 1``. It
+then repeats that iteration's policy search (:meth:`Residual.improve`) in a
+copy of the run, nothing written to the run itself, and reports per part of
+the search (the L-BFGS from the previous policy, the replanned CMA-ES, the
+continuation, the L-BFGS from its result, the sampled choice):
+
+* ``seconds``: wall time, compilation included;
+* ``compile_seconds`` and ``programs``: time in XLA compilation (or in reads
+  from the persistent compilation cache) and the programs compiled;
+* ``progress_steps``: optimiser iterations reported (L-BFGS iterations,
+  CMA-ES generations);
+* ``ms_per_step``: ``(seconds - compile_seconds) / progress_steps``.
+
+Iterations replayed in one process share its compiled programs, as a run's
+do. Run it alone on the machine, with ``SIMPILCO_JAX_CACHE=off`` to count
+cold compilation.
+
+Usage::
+
+    SIMPILCO_JAX_CACHE=off .venv/bin/python perf/replan_profile.py RUN_DIR --rollouts 1,2
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+
+from _output import print_results
+
+from simpilco.learners.api import open_run
+from simpilco.learners.compile_watch import CompileWatch
+from simpilco.learners.loop import learning_context
+from simpilco.learners.model_fit import fit_dynamics_gp
+from simpilco.learners.progress import Reporter
+from simpilco.learners.recording import last_gp_optimum, latest_policy_params
+from simpilco.learners.strategies import strategy
+from simpilco.runs.layout import read_rollouts
+from simpilco.systems import get_system
+
+FIRST_PART = "L-BFGS from the previous policy"
+"""The first part :meth:`Residual.improve` announces."""
+
+
+class PartReporter(Reporter):
+    """A quiet :class:`Reporter` that books compilation and optimiser steps to the current part.
+
+    A part begins with each detail the search announces that is not an
+    optimiser's progress line (``LBFGS_PROGRESS``, ``CMA_PROGRESS``: they
+    begin with ``"iteration"`` and ``"generation"``).
+    """
+
+    def __init__(self):
+        super().__init__(quiet=True)
+        self.part = FIRST_PART
+        self.steps: dict[str, int] = defaultdict(int)
+        self.compile_seconds: dict[str, float] = defaultdict(float)
+        self.programs: dict[str, int] = defaultdict(int)
+
+    def update(self, detail: str) -> None:
+        if detail.startswith(("iteration", "generation")):
+            self.steps[self.part] += 1
+        else:
+            self.part = detail
+        super().update(detail)
+
+    def compiled(self, program: str, seconds: float) -> None:
+        self.compile_seconds[self.part] += seconds
+        self.programs[self.part] += 1
+        super().compiled(program, seconds)
+
+
+def _parts(reporter: PartReporter, record: dict, warm_seconds: float) -> dict[str, dict]:
+    """The table of the module docstring from the reporter's books and the search's record."""
+    seconds = {
+        FIRST_PART: warm_seconds,
+        "CMA-ES on the corrected model": record.get("cma_seconds"),
+        "refining the CMA-ES policy by continuation": record.get("seconds_continuation"),
+        "L-BFGS from the continued policy": record.get("seconds_lbfgs_replan"),
+        "choosing on sampled rollouts": record.get("seconds_sampled"),
+    }
+    rows = {}
+    for part in [*seconds, *(p for p in reporter.programs if p not in seconds)]:
+        wall = seconds.get(part)
+        compile_s = reporter.compile_seconds.get(part, 0.0)
+        steps = reporter.steps.get(part, 0)
+        row = {
+            "seconds": None if wall is None else round(wall, 2),
+            "compile_seconds": round(compile_s, 2),
+            "programs": reporter.programs.get(part, 0),
+            "progress_steps": steps,
+        }
+        if wall is not None and steps:
+            row["ms_per_step"] = round(1000 * (wall - compile_s) / steps, 1)
+        rows[part] = row
+    return rows
+
+
+def replay(path: Path, indices: list[int]) -> list[dict]:
+    """One entry per replayed iteration of the ``residual`` run ``path`` (module docstring)."""
+    copy = Path(tempfile.mkdtemp()) / "run"
+    shutil.copytree(path, copy)
+    run = open_run(copy)
+    system = get_system(run.config.system, **run.config.system_overrides)
+    reporter = PartReporter()
+    ctx = learning_context(run, system, reporter)
+    if ctx.config.learner != "residual":
+        raise SystemExit(f"{path}: a {ctx.config.learner} run; this replays residual runs")
+    learner = strategy("residual")
+    first = learner.first_policy(ctx)  # read back from reference.npz: no search
+    records = read_rollouts(copy)
+    entries = []
+    with CompileWatch(reporter):
+        for index in indices:
+            if not 0 < index < len(records) or records[index].kind != "policy":
+                raise SystemExit(f"{path}: rollout {index} was not made by an optimised policy")
+            before = records[:index]
+            usable = [(r.states, r.controls) for r in before if not r.failed]
+            reporter.part = "GP training"
+            clock = time.perf_counter()
+            learned = learner.learn_model(ctx, first, usable)
+            inputs, targets = learned.model.training_data(usable, ctx.angles)
+            gp = fit_dynamics_gp(ctx, inputs, targets, index, last_gp_optimum(ctx.run, before))
+            gp_seconds = time.perf_counter() - clock
+            start = latest_policy_params(ctx.run, before, first.params)
+            reporter.part = FIRST_PART
+            clock = time.perf_counter()
+            improvement = learner.improve(ctx, learned, gp, start, index)
+            total = time.perf_counter() - clock
+            record = improvement.metrics.get("replan", {})
+            parts = _parts(reporter, record, record.get("seconds_lbfgs_warm", total))
+            parts["GP training"] = parts.get("GP training", {}) | {"seconds": round(gp_seconds, 2)}
+            entries.append(
+                {
+                    "rollout": index,
+                    "gp_points": int(len(inputs)),
+                    "policy_search_seconds": round(total, 1),
+                    "chosen": record.get("chosen"),
+                    "predicted_J": improvement.result.J,
+                    "parts": parts,
+                }
+            )
+            for book in (reporter.steps, reporter.compile_seconds, reporter.programs):
+                book.clear()
+    shutil.rmtree(copy.parent, ignore_errors=True)
+    return entries
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run", type=Path, help="a residual run directory")
+    parser.add_argument("--rollouts", default="1,2", help="rollout indices to replay")
+    args = parser.parse_args()
+    indices = [int(i) for i in args.rollouts.split(",")]
+    entries = replay(args.run, indices)
+    print_results({"benchmark": "replan profile", "run": str(args.run), "iterations": entries})
+
+
+if __name__ == "__main__":
+    main()
