@@ -227,6 +227,23 @@ def test_an_iteration_replayed_from_its_files_repeats_its_search(tiny_run):
     )
 
 
+def test_the_continuation_replayed_from_its_files_scores_as_the_run_did(tiny_run):
+    """perf/continuation_budget.py with the run's own budget repeats the iteration's CMA-ES
+    search and continuation: each stage's sampled cost is the one the run recorded."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "perf"))
+    from continuation_budget import budgets
+
+    result, lines = tiny_run
+    (entry,) = budgets(Path(result.run_dir), [1], ["run", "1e-4,1:1"])
+    recorded = lines[1]["replan"]["sampled_costs"]
+    expected = [recorded[f"continuation_{s:g}"] for s in CONTINUATION_SCALES]
+    assert entry["variants"]["run"]["stage_costs"] == pytest.approx(expected, abs=1e-3)
+    assert entry["cma_sampled_cost"] == pytest.approx(recorded["cma"], abs=1e-3)
+    assert len(entry["variants"]["1e-4,1:1"]["stage_costs"]) == 2
+
+
 def test_residual_iteration_records_the_force(tiny_run):
     result, lines = tiny_run
     it = lines[1]
