@@ -28,24 +28,16 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
-import shutil
-import tempfile
 import time
 from collections import defaultdict
 from pathlib import Path
 
 from _output import print_results
+from _replay import iterations, replay_arguments, residual_run
 
-from simpilco.learners.api import open_run
 from simpilco.learners.compile_watch import CompileWatch
-from simpilco.learners.loop import learning_context
-from simpilco.learners.model_fit import fit_dynamics_gp
 from simpilco.learners.progress import Reporter
-from simpilco.learners.recording import last_gp_optimum, latest_policy_params
 from simpilco.learners.strategies import strategy
-from simpilco.runs.layout import read_rollouts
-from simpilco.systems import get_system
 
 FIRST_PART = "L-BFGS from the previous policy"
 """The first part :meth:`Residual.improve` announces."""
@@ -107,42 +99,24 @@ def _parts(reporter: PartReporter, record: dict, warm_seconds: float) -> dict[st
 
 def replay(path: Path, indices: list[int]) -> list[dict]:
     """One entry per replayed iteration of the ``residual`` run ``path`` (module docstring)."""
-    copy = Path(tempfile.mkdtemp()) / "run"
-    shutil.copytree(path, copy)
-    run = open_run(copy)
-    system = get_system(run.config.system, **run.config.system_overrides)
     reporter = PartReporter()
-    ctx = learning_context(run, system, reporter)
-    if ctx.config.learner != "residual":
-        raise SystemExit(f"{path}: a {ctx.config.learner} run; this replays residual runs")
-    learner = strategy("residual")
-    first = learner.first_policy(ctx)  # read back from reference.npz: no search
-    records = read_rollouts(copy)
     entries = []
-    with CompileWatch(reporter):
-        for index in indices:
-            if not 0 < index < len(records) or records[index].kind != "policy":
-                raise SystemExit(f"{path}: rollout {index} was not made by an optimised policy")
-            before = records[:index]
-            usable = [(r.states, r.controls) for r in before if not r.failed]
-            reporter.part = "GP training"
-            clock = time.perf_counter()
-            learned = learner.learn_model(ctx, first, usable)
-            inputs, targets = learned.model.training_data(usable, ctx.angles)
-            gp = fit_dynamics_gp(ctx, inputs, targets, index, last_gp_optimum(ctx.run, before))
-            gp_seconds = time.perf_counter() - clock
-            start = latest_policy_params(ctx.run, before, first.params)
+    with residual_run(path, reporter) as ctx, CompileWatch(reporter):
+        reporter.part = "GP training"
+        for it in iterations(ctx, indices):
             reporter.part = FIRST_PART
             clock = time.perf_counter()
-            improvement = learner.improve(ctx, learned, gp, start, index)
+            improvement = strategy("residual").improve(ctx, it.learned, it.gp, it.start, it.index)
             total = time.perf_counter() - clock
             record = improvement.metrics.get("replan", {})
             parts = _parts(reporter, record, record.get("seconds_lbfgs_warm", total))
-            parts["GP training"] = parts.get("GP training", {}) | {"seconds": round(gp_seconds, 2)}
+            parts["GP training"] = parts.get("GP training", {}) | {
+                "seconds": round(it.gp_seconds, 2)
+            }
             entries.append(
                 {
-                    "rollout": index,
-                    "gp_points": int(len(inputs)),
+                    "rollout": it.index,
+                    "gp_points": it.gp_points,
                     "policy_search_seconds": round(total, 1),
                     "chosen": record.get("chosen"),
                     "predicted_J": improvement.result.J,
@@ -151,15 +125,12 @@ def replay(path: Path, indices: list[int]) -> list[dict]:
             )
             for book in (reporter.steps, reporter.compile_seconds, reporter.programs):
                 book.clear()
-    shutil.rmtree(copy.parent, ignore_errors=True)
+            reporter.part = "GP training"
     return entries
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("run", type=Path, help="a residual run directory")
-    parser.add_argument("--rollouts", default="1,2", help="rollout indices to replay")
-    args = parser.parse_args()
+    args = replay_arguments(__doc__.splitlines()[0]).parse_args()
     indices = [int(i) for i in args.rollouts.split(",")]
     entries = replay(args.run, indices)
     print_results({"benchmark": "replan profile", "run": str(args.run), "iterations": entries})
