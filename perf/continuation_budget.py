@@ -34,7 +34,7 @@ from simpilco.learners.cma_start import cma_search
 from simpilco.learners.initial_policy import sampled_costs
 from simpilco.learners.progress import Reporter
 from simpilco.learners.refinement import CONTINUATION_SCALES, refine_by_continuation
-from simpilco.learners.replan import SAMPLED_STARTS
+from simpilco.learners.replan import SAMPLED_STARTS, continuation_iterations
 from simpilco.learners.residual import with_gp_mean
 
 
@@ -73,7 +73,7 @@ def _iteration_budgets(ctx, it: Iteration, variants: list[str]) -> dict:
     }
     for text in variants:
         if text == "run":
-            scales, per_stage = CONTINUATION_SCALES, max(options.cma.refine_iterations // 2, 1)
+            scales, per_stage = CONTINUATION_SCALES, continuation_iterations(options)
         else:
             scales, per_stage = parse_variant(text)
         clock = time.perf_counter()

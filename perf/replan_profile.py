@@ -37,9 +37,10 @@ from _replay import iterations, replay_arguments, residual_run
 
 from simpilco.learners.compile_watch import CompileWatch
 from simpilco.learners.progress import Reporter
+from simpilco.learners.replan import SAMPLED_PARTS, WARM_PART
 from simpilco.learners.strategies import strategy
 
-FIRST_PART = "L-BFGS from the previous policy"
+FIRST_PART = WARM_PART
 """The first part :meth:`Residual.improve` announces."""
 
 
@@ -73,13 +74,8 @@ class PartReporter(Reporter):
 
 def _parts(reporter: PartReporter, record: dict, warm_seconds: float) -> dict[str, dict]:
     """The table of the module docstring from the reporter's books and the search's record."""
-    seconds = {
-        FIRST_PART: warm_seconds,
-        "CMA-ES on the corrected model": record.get("cma_seconds"),
-        "refining the CMA-ES policy by continuation": record.get("seconds_continuation"),
-        "L-BFGS from the continued policy": record.get("seconds_lbfgs_replan"),
-        "choosing on sampled rollouts": record.get("seconds_sampled"),
-    }
+    seconds = {part: record.get(key) for part, key in SAMPLED_PARTS.items()}
+    seconds[FIRST_PART] = warm_seconds
     rows = {}
     for part in [*seconds, *(p for p in reporter.programs if p not in seconds)]:
         wall = seconds.get(part)

@@ -40,10 +40,26 @@ from simpilco.learners.policy_search import SearchResult, evaluate, lbfgs_search
 from simpilco.learners.refinement import CONTINUATION_SCALES, refine_by_continuation
 from simpilco.learners.residual import with_gp_mean
 
-__all__ = ["SAMPLED_STARTS", "replan"]
+__all__ = ["SAMPLED_PARTS", "SAMPLED_STARTS", "WARM_PART", "continuation_iterations", "replan"]
 
 SAMPLED_STARTS = 100
 """Initial states of the sampled rollouts that ``replan_select = "sampled"`` scores with."""
+
+SAMPLED_PARTS = {
+    "L-BFGS from the previous policy": "seconds_lbfgs_warm",
+    "CMA-ES on the corrected model": "cma_seconds",
+    "refining the CMA-ES policy by continuation": "seconds_continuation",
+    "L-BFGS from the continued policy": "seconds_lbfgs_replan",
+    "choosing on sampled rollouts": "seconds_sampled",
+}
+"""The parts of ``residual``'s search with ``replan_select = "sampled"``, in order: the name
+the progress line shows for each, and the key of its seconds in the search's record."""
+WARM_PART, _CMA, _CONTINUATION, _LBFGS, _CHOICE = SAMPLED_PARTS
+
+
+def continuation_iterations(options) -> int:
+    """L-BFGS iterations per stage of the continuation: half the refinement's."""
+    return max(options.cma.refine_iterations // 2, 1)
 
 
 def replan(
@@ -57,7 +73,7 @@ def replan(
     ``seconds_lbfgs_replan``, ``seconds_sampled``).
     """
     options = ctx.config.options
-    ctx.reporter.update("CMA-ES on the corrected model")
+    ctx.reporter.update(_CMA)
     budget = options.replan_generations or options.cma.generations
     cma = dataclasses.replace(options.cma, generations=budget)
     found = cma_search(ctx, cma, learned.system, index)
@@ -96,23 +112,23 @@ def _sampled(
     """:func:`replan` with ``replan_select = "sampled"`` (module docstring)."""
     options = ctx.config.options
     clock = time.perf_counter()
-    ctx.reporter.update("refining the CMA-ES policy by continuation")
+    ctx.reporter.update(_CONTINUATION)
     stages = refine_by_continuation(
         learned.system,
         ctx.policy,
         found.theta,
-        iterations=max(options.cma.refine_iterations // 2, 1),
+        iterations=continuation_iterations(options),
         method=options.residual_moments,
         seed=ctx.seed(index, "refine"),
         callback=ctx.progress(),
     )
     record["seconds_continuation"] = time.perf_counter() - clock
     clock = time.perf_counter()
-    ctx.reporter.update("L-BFGS from the continued policy")
+    ctx.reporter.update(_LBFGS)
     searched = lbfgs_search(ctx, learned.model, dynamics, ctx.params_from_vector(stages[-1]), index)
     record["seconds_lbfgs_replan"] = time.perf_counter() - clock
     clock = time.perf_counter()
-    ctx.reporter.update("choosing on sampled rollouts")
+    ctx.reporter.update(_CHOICE)
     names = ["cma", *(f"continuation_{s:g}" for s in CONTINUATION_SCALES), "replan", "warm"]
     flats = np.stack(
         [

@@ -24,7 +24,7 @@ from simpilco.learners.context import LearningContext
 from simpilco.learners.correction import CorrectedSystem, fit_correction
 from simpilco.learners.model_fit import FittedGP, observation_noise
 from simpilco.learners.policy_search import lbfgs_search
-from simpilco.learners.replan import replan
+from simpilco.learners.replan import WARM_PART, replan
 from simpilco.learners.residual import ResidualFrame
 from simpilco.learners.strategies.protocol import FirstPolicy, Improvement, LearnedModel
 
@@ -71,7 +71,7 @@ class Residual:
         if ctx.config.options.noisy_observations:
             noise = observation_noise(gp.hyperparameters)
             learned = replace(learned, model=replace(learned.model, observation_noise=noise))
-        ctx.reporter.update("L-BFGS from the previous policy")
+        ctx.reporter.update(WARM_PART)
         warm = lbfgs_search(ctx, learned.model, gp.dynamics, start, index)
         options = ctx.config.options
         if options.correction != "force" or not options.replan:
