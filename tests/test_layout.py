@@ -49,7 +49,15 @@ def imports(name: str, path: Path, modules: dict[str, Path]) -> set[str]:
         else:
             continue
         found.update(t for t in targets if t in modules and t != name)
-    return found
+    return found | _packages_initialised(name, found, modules)
+
+
+def _packages_initialised(name: str, found: set[str], modules: dict[str, Path]) -> set[str]:
+    """The packages whose ``__init__`` an import of ``found`` runs: each one's enclosing
+    packages, less those of ``name`` itself (initialised before ``name`` runs)."""
+    own = {name.rsplit(".", k)[0] for k in range(1, name.count(".") + 1)} | {name}
+    enclosing = {t.rsplit(".", k)[0] for t in found for k in range(1, t.count(".") + 1)}
+    return {p for p in enclosing - own if p in modules}
 
 
 def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
@@ -119,8 +127,12 @@ def test_the_cycle_finder_finds_a_cycle():
 
 
 def test_no_import_circle_among_simpilco_modules():
+    """No circle, counting the package ``__init__`` that importing a submodule runs: a
+    module of ``learners`` importing ``learners.strategies.protocol`` runs
+    ``learners.strategies``, which imports every strategy."""
     graph = import_graph()
     assert "simpilco.runs" in graph["simpilco.learners.api"]  # the graph sees imports
+    assert "simpilco.learners.strategies" in graph["simpilco.learners.loop"]
     assert cycles(graph) == []
 
 

@@ -1,7 +1,7 @@
 """``difference``: the thesis method (ch. 3, "Policy Search with Approximate Model").
 
 CMA-ES finds ``pi_initial`` on the simplified model alone
-(:mod:`~simpilco.learners.cma_start`); its simplified-model trajectory is the
+(:mod:`~simpilco.learners.strategies.cma_first`); its simplified-model trajectory is the
 fixed reference ``(x^A, u^A)``; ``pi_initial`` runs on the real system; then
 the ``pilco`` loop with the GP on the difference data (thesis eq. 3.4)
 
@@ -14,12 +14,12 @@ and the policy evaluated on the predicted real state ``x^A_t + s_t``
 
 from __future__ import annotations
 
-from simpilco.learners.cma_start import cma_first_policy
 from simpilco.learners.config import LearnerConfig
 from simpilco.learners.context import LearningContext
 from simpilco.learners.frame import ModelFrame
 from simpilco.learners.model_fit import FittedGP
 from simpilco.learners.policy_search import lbfgs_search
+from simpilco.learners.strategies.cma_first import cma_first_policy
 from simpilco.learners.strategies.protocol import FirstPolicy, Improvement, LearnedModel
 
 __all__ = ["Difference"]

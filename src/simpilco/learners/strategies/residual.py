@@ -18,7 +18,6 @@ from __future__ import annotations
 import time
 from dataclasses import replace
 
-from simpilco.learners.cma_start import cma_first_policy
 from simpilco.learners.config import LearnerConfig
 from simpilco.learners.context import LearningContext
 from simpilco.learners.correction import CorrectedSystem, fit_correction
@@ -26,6 +25,7 @@ from simpilco.learners.model_fit import FittedGP, observation_noise
 from simpilco.learners.policy_search import lbfgs_search
 from simpilco.learners.replan import WARM_PART, replan
 from simpilco.learners.residual import ResidualFrame
+from simpilco.learners.strategies.cma_first import cma_first_policy
 from simpilco.learners.strategies.protocol import FirstPolicy, Improvement, LearnedModel
 
 __all__ = ["Residual"]
