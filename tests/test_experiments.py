@@ -28,7 +28,7 @@ from simpilco.experiments import supervision as supervision_module
 from simpilco.experiments import worker as worker_module
 from simpilco.experiments.collect import collect
 from simpilco.experiments.figures import representative, thesis_coordinates
-from simpilco.experiments.statistics import quantile
+from simpilco.experiments.statistics import quantile, success_interval
 from simpilco.experiments.suite import THESIS
 from simpilco.experiments.targets import TARGETS, check_targets
 from simpilco.learners import LearnerConfig, RunDirectory
@@ -126,6 +126,24 @@ def test_quantile_keeps_runs_without_success_infinite():
     assert quantile([1.0, math.inf, math.inf], 0.5) == math.inf
     assert quantile([1.0, 2.0, math.inf], 0.75) == math.inf
     assert math.isnan(quantile([], 0.5))
+
+
+def test_the_success_interval_is_wilsons_score_interval():
+    """Against scipy's Wilson interval, and its coverage by simulation: a true rate of 0.9
+    over 20 runs lies inside the interval in about 95 % of 20,000 simulated benchmarks."""
+    from scipy.stats import binomtest
+
+    for k, n in [(0, 5), (3, 5), (5, 5), (19, 20), (20, 20), (7, 13)]:
+        expected = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
+        assert success_interval(k, n) == pytest.approx((expected.low, expected.high), abs=1e-12)
+    rng = np.random.default_rng(0)
+    covered = [
+        low <= 0.9 <= high
+        for low, high in (success_interval(int(k), 20) for k in rng.binomial(20, 0.9, 20_000))
+    ]
+    assert 0.9 < np.mean(covered) < 0.99  # Wilson's interval is near, not at, its level
+    with pytest.raises(ValueError, match="successes <= runs"):
+        success_interval(6, 5)
 
 
 def test_thesis_suite_has_every_configuration_with_its_budget(tmp_path):
@@ -504,8 +522,8 @@ def test_report_tables_targets_csv_and_figures(tmp_path):
     )
     assert "| `pilco` (here: median [IQR] of 3 seeds) | 5 [4, no success] |" in report
     assert 'thesis section 4.1, table "Stiffness 100 N/m"' in report
-    assert "| `difference` | 3 | 3/3 (100 %) | 2 [2, 2.5] |" in report
-    assert "| `pilco` | 3 | 2/3 (67 %) | 6 [5, no success] |" in report
+    assert "| `difference` | 3 | 3/3 (100 %; 44-100 %) | 2 [2, 2.5] |" in report
+    assert "| `pilco` | 3 | 2/3 (67 %; 21-94 %) | 6 [5, no success] |" in report
     # targets: met on k100, missed on k25 and said so
     assert (
         f"| {k100} | `difference` median wall time to success < 212 s (thesis) | 102 s | yes |"

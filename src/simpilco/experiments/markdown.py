@@ -14,7 +14,7 @@ from typing import Any
 from simpilco.experiments.collect import RunData
 from simpilco.experiments.figures import representative, rollout_figure
 from simpilco.experiments.machine import machine_info
-from simpilco.experiments.statistics import format_number, median_iqr
+from simpilco.experiments.statistics import format_number, median_iqr, success_interval
 from simpilco.experiments.suite import SUITES, THESIS
 from simpilco.experiments.targets import Target, check_targets
 from simpilco.learners.config import LEARNERS
@@ -92,16 +92,18 @@ def detail_table(by_learner: dict[str, list[RunData]]) -> list[str]:
         )
         covered = [c for c in (r.coverage() for r in runs) if c is not None]
         coverage = median_iqr([100 * c for c in covered], " %") if covered else "not recorded"
+        low, high = success_interval(successes, len(runs))
         lines.append(
             f"| `{learner}` | {len(runs)} | {successes}/{len(runs)} "
-            f"({100 * successes / len(runs):.0f} %) | "
+            f"({100 * successes / len(runs):.0f} %; {100 * low:.0f}-{100 * high:.0f} %) | "
             f"{median_iqr([r.to_success() for r in runs])} | {seconds} | {coverage} |"
         )
     lines += [
         "",
-        "Median [interquartile range] over seeds; the 2σ band column is each run's share of "
-        "real states inside the predicted mean ± 2σ of an observation (the predicted state's "
-        "spread plus the measurement noise the GP learned) over its policy rollouts (a "
+        "Success: the share of runs, with its 95 % confidence interval (Wilson's score "
+        "interval). Median [interquartile range] over seeds; the 2σ band column is each run's "
+        "share of real states inside the predicted mean ± 2σ of an observation (the predicted "
+        "state's spread plus the measurement noise the GP learned) over its policy rollouts (a "
         "calibrated prediction: about 95 %). Rollout budget "
         + ", ".join(f"`{k}` {_budget(v)}" for k, v in by_learner.items() if v)
         + " real rollouts (initial ones included).",

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["format_number", "median_iqr", "quantile"]
+__all__ = ["format_number", "median_iqr", "quantile", "success_interval"]
 
 
 def quantile(values: list[float], q: float) -> float:
@@ -50,3 +50,27 @@ def median_iqr(values: list[float], unit: str = "") -> str:
         return median
     low, high = (format_number(quantile(values, q), unit) for q in (0.25, 0.75))
     return f"{median} [{low}, {high}]"
+
+
+_Z95 = 1.959963984540054
+"""The standard normal's 97.5 % quantile: a two-sided 95 % interval."""
+
+
+def success_interval(successes: int, runs: int, z: float = _Z95) -> tuple[float, float]:
+    r"""Wilson's score interval (95 % by default) for a success rate of ``successes`` in ``runs``.
+
+    With :math:`\hat p = k / n`:
+
+    .. math::  \frac{\hat p + z^2 / 2n \pm z \sqrt{\hat p (1 - \hat p) / n + z^2 / 4n^2}}
+               {1 + z^2 / n}.
+
+    Unlike :math:`\hat p \pm z \sqrt{\hat p (1 - \hat p) / n}` it stays inside
+    ``[0, 1]`` and is not empty at 0 or ``n`` successes (20 of 20: 0.839 to 1).
+    """
+    if runs < 1 or not 0 <= successes <= runs:
+        raise ValueError(f"need 0 <= successes <= runs and runs >= 1, got {successes}/{runs}")
+    p = successes / runs
+    scale = 1 + z * z / runs
+    centre = (p + z * z / (2 * runs)) / scale
+    half = z * math.sqrt(p * (1 - p) / runs + z * z / (4 * runs * runs)) / scale
+    return max(centre - half, 0.0), min(centre + half, 1.0)
