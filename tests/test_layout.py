@@ -52,12 +52,16 @@ def imports(name: str, path: Path, modules: dict[str, Path]) -> set[str]:
     return found | _packages_initialised(name, found, modules)
 
 
+def _enclosing(name: str) -> set[str]:
+    """The packages that enclose module ``name``: ``a.b.c`` -> ``{a, a.b}``."""
+    return {name.rsplit(".", k)[0] for k in range(1, name.count(".") + 1)}
+
+
 def _packages_initialised(name: str, found: set[str], modules: dict[str, Path]) -> set[str]:
     """The packages whose ``__init__`` an import of ``found`` runs: each one's enclosing
-    packages, less those of ``name`` itself (initialised before ``name`` runs)."""
-    own = {name.rsplit(".", k)[0] for k in range(1, name.count(".") + 1)} | {name}
-    enclosing = {t.rsplit(".", k)[0] for t in found for k in range(1, t.count(".") + 1)}
-    return {p for p in enclosing - own if p in modules}
+    packages, less ``name`` and its own (initialised before ``name`` runs)."""
+    enclosing = set().union(*(_enclosing(t) for t in found))
+    return {p for p in enclosing - _enclosing(name) - {name} if p in modules}
 
 
 def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
