@@ -68,10 +68,10 @@ def iterations(ctx: LearningContext, indices: list[int]) -> Iterator[Iteration]:
         if not 0 < index < len(records) or records[index].kind != "policy":
             raise SystemExit(f"rollout {index} of the run was not made by an optimised policy")
         before = records[:index]
-        usable = [(r.states, r.controls) for r in before if not r.failed]
+        usable = [r for r in before if not r.failed]
         clock = time.perf_counter()
         learned = learner.learn_model(ctx, first, usable)
-        inputs, targets = learned.model.training_data(usable, ctx.angles)
+        inputs, targets = learned.model.training_data([r.trajectory for r in usable], ctx.angles)
         gp = fit_dynamics_gp(ctx, inputs, targets, index, last_gp_optimum(ctx.run, before))
         seconds = time.perf_counter() - clock
         start = latest_policy_params(ctx.run, before, first.params)

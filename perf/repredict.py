@@ -94,9 +94,9 @@ def repredict_run(path: Path) -> list[dict]:
     for record in records:
         if record.kind != "policy":
             continue
-        usable = [(r.states, r.controls) for r in records[: record.index] if not r.failed]
+        usable = [r for r in records[: record.index] if not r.failed]
         learned = learner.learn_model(ctx, None, usable)
-        inputs, targets = learned.model.training_data(usable, ctx.angles)
+        inputs, targets = learned.model.training_data([r.trajectory for r in usable], ctx.angles)
         stored = ctx.run.load_arrays(record.policy_file)
         correction = metrics[record.index].get("correction")
         hyper = stored_gp_optimum(stored)

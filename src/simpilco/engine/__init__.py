@@ -17,7 +17,9 @@ Public API:
 * Policies: :class:`RBFPolicy`, :class:`LinearPolicy` (the :class:`Policy` interface).
 * Cost: :class:`SaturatingCost`, :func:`expected_cost`.
 * Dynamics models (pytrees): :class:`GPDynamics` (PILCO with a zero
-  :class:`Reference`, the thesis' difference model with a nonzero one) and
+  :class:`Reference`, the thesis' difference model with a nonzero one),
+  :class:`RebasedGPDynamics` (the difference model on the simplified rollout
+  of the policy evaluated, :func:`deterministic_rollout`) and
   :class:`ResidualDynamics` (a simplified model plus a GP on its
   residuals, or the simplified model alone); one step of the latter:
   :func:`residual_moments`, :func:`simplified_model`.
@@ -50,6 +52,7 @@ from simpilco.engine.propagation import (
     dynamics_features,
     zero_reference,
 )
+from simpilco.engine.rebased import RebasedGPDynamics, deterministic_rollout
 from simpilco.engine.residual import (
     ResidualDynamics,
     StepMoments,
@@ -108,10 +111,12 @@ __all__ = [
     "dynamics_features",
     "zero_reference",
     "GPDynamics",
+    "RebasedGPDynamics",
     "ResidualDynamics",
     "StepMoments",
     "residual_moments",
     "simplified_model",
+    "deterministic_rollout",
     "DynamicsModel",
     "PolicyEvaluation",
     "evaluate_policy",

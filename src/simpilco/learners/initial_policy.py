@@ -28,6 +28,7 @@ import numpy as np
 from jax.flatten_util import ravel_pytree
 
 from simpilco.engine import RBFParams, RBFPolicy, SaturatingCost, cost
+from simpilco.engine.rebased import deterministic_rollout
 from simpilco.engine.residual import simplified_model
 from simpilco.learners.optimisers import cmaes
 from simpilco.systems.rollout import Rollout
@@ -70,21 +71,7 @@ class InitialPolicy:
 
 def simplified_rollout(system, policy: RBFPolicy, params: RBFParams, x0):
     """Deterministic simplified-model rollout: states ``(H+1, D)``, controls ``(H, F)``."""
-    return _rollout(system.simplified_step, policy, params, x0, system.horizon)
-
-
-def _rollout(model, policy, params, x0, horizon: int):
-    """:func:`simplified_rollout` of the one-step model ``model(x, u)``."""
-
-    prepared = policy.prepare(params)  # the RBF weights, once per rollout
-
-    def body(x, _):
-        u = policy.control_prepared(prepared, x)
-        nxt = model(x, u)
-        return nxt, (nxt, u)
-
-    _, (xs, us) = jax.lax.scan(body, x0, None, length=horizon)
-    return jnp.concatenate([x0[None], xs]), us
+    return deterministic_rollout(system.simplified_step, policy, params, x0, system.horizon)
 
 
 @cache
@@ -104,7 +91,9 @@ def _mean_costs(model, policy, flats, starts, saturating, horizon, angles):
 
     def one(flat):
         params = unravel_flat(policy)(flat)
-        states = jax.vmap(lambda x0: _rollout(model, policy, params, x0, horizon)[0])(starts)
+        states = jax.vmap(lambda x0: deterministic_rollout(model, policy, params, x0, horizon)[0])(
+            starts
+        )
         return cost(saturating, states[:, 1:], angles).sum(-1).mean()
 
     return jax.vmap(one)(flats)
@@ -114,7 +103,7 @@ def _mean_costs(model, policy, flats, starts, saturating, horizon, angles):
 def rollouts_from(model, policy, flat, starts, horizon):
     """States ``(S, H+1, D)`` and controls ``(S, H, F)`` of one flat policy from each start."""
     params = unravel_flat(policy)(flat)
-    return jax.vmap(lambda x0: _rollout(model, policy, params, x0, horizon))(starts)
+    return jax.vmap(lambda x0: deterministic_rollout(model, policy, params, x0, horizon))(starts)
 
 
 def rollouts_succeed(model, system, policy: RBFPolicy, flat, starts) -> list[bool]:

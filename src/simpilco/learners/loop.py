@@ -214,12 +214,12 @@ class _Loop:
         ctx, reporter = self.ctx, self.ctx.reporter
         index = len(records)
         started = time.perf_counter()
-        usable = [(r.states, r.controls) for r in records if not r.failed]
+        usable = [r for r in records if not r.failed]
         if not usable:
             raise RuntimeError("every recorded rollout failed; nothing to train the GP on")
         reporter.begin(f"rollout {index}: model learning")
         learned = self.learner.learn_model(ctx, first, usable)
-        inputs, targets = learned.model.training_data(usable, ctx.angles)
+        inputs, targets = learned.model.training_data([r.trajectory for r in usable], ctx.angles)
         reporter.update(f"GP training on {len(inputs)} points")
         gp = fit_dynamics_gp(ctx, inputs, targets, index, last_gp_optimum(ctx.run, records))
         gp_seconds = reporter.end()

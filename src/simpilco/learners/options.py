@@ -115,6 +115,12 @@ class DifferenceOptions:
     reference_inputs: bool = option_field(
         False, "the GP also takes the reference state x^A_t as input (beyond the thesis)"
     )
+    rebase_reference: bool = option_field(
+        False,
+        "the reference is the simplified-model rollout of each policy: of the one evaluated "
+        "in the policy search, and of the one that made each real rollout in the GP's "
+        "training data (beyond the thesis)",
+    )
 
 
 @record

@@ -29,6 +29,7 @@ __all__ = [
     "predicted_observation",
     "record_real_rollout",
     "stored_gp_optimum",
+    "stored_policy_params",
 ]
 
 
@@ -192,6 +193,11 @@ def latest_policy_params(run: RunDirectory, records: list[RolloutRecord], initia
     """Parameters of the last optimised policy that ran, else ``initial``."""
     for record in reversed(records):
         if record.kind == "policy":
-            stored = run.load_arrays(record.policy_file)
-            return RBFParams(*(jnp.asarray(stored[name]) for name in RBFParams._fields))
+            return stored_policy_params(run, record)
     return initial
+
+
+def stored_policy_params(run: RunDirectory, record: RolloutRecord) -> RBFParams:
+    """Parameters of the optimised policy that made ``record`` (kind ``"policy"``)."""
+    stored = run.load_arrays(record.policy_file)
+    return RBFParams(*(jnp.asarray(stored[name]) for name in RBFParams._fields))

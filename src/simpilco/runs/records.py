@@ -46,6 +46,11 @@ class RolloutRecord:
     failed: bool
     seed: int
 
+    @property
+    def trajectory(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(states, controls)``: the pair a model is trained on."""
+        return self.states, self.controls
+
     def to_rollout(self) -> Rollout:
         """The observed data as a :class:`simpilco.systems.Rollout` (for the success test)."""
         return Rollout(self.states, self.controls, self.times)

@@ -9,16 +9,25 @@ the ``pilco`` loop with the GP on the difference data (thesis eq. 3.4)
            \\text{inputs } (s_t, u^D_t), \\ \\text{targets } s_{t+1} - s_t,
 
 and the policy evaluated on the predicted real state ``x^A_t + s_t``
-(:class:`~simpilco.learners.frame.ModelFrame`).
+(:class:`~simpilco.learners.frame.ModelFrame`). With ``rebase_reference``
+the reference is instead each policy's own simplified rollout
+(:class:`~simpilco.learners.frame.RebasedFrame`).
 """
 
 from __future__ import annotations
 
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+
+from simpilco.engine import Gaussian, Reference, deterministic_rollout, simplified_model
 from simpilco.learners.config import LearnerConfig
 from simpilco.learners.context import LearningContext
-from simpilco.learners.frame import ModelFrame
+from simpilco.learners.frame import ModelFrame, RebasedFrame
 from simpilco.learners.model_fit import FittedGP
 from simpilco.learners.policy_search import lbfgs_search
+from simpilco.learners.recording import stored_policy_params
 from simpilco.learners.strategies.cma_first import cma_first_policy
 from simpilco.learners.strategies.protocol import FirstPolicy, Improvement, LearnedModel
 
@@ -43,17 +52,44 @@ class Difference:
         """CMA-ES on the simplified model, refined under the linearised propagation."""
         return cma_first_policy(ctx, ctx.config.options.cma, "linearise")
 
-    def learn_model(self, ctx: LearningContext, first: FirstPolicy, trajectories) -> LearnedModel:
-        system = ctx.system
+    def learn_model(self, ctx: LearningContext, first: FirstPolicy, records) -> LearnedModel:
+        system, options = ctx.system, ctx.config.options
+        if options.rebase_reference:
+            return LearnedModel(_rebased_frame(ctx, first, records), system)
         states, controls = first.reference
         frame = ModelFrame.difference(
             states,
             controls,
             system.init_mean,
             system.init_cov,
-            reference_inputs=ctx.config.options.reference_inputs,
+            reference_inputs=options.reference_inputs,
         )
         return LearnedModel(frame, system)
 
     def improve(self, ctx, learned: LearnedModel, gp: FittedGP, start, index: int) -> Improvement:
         return Improvement(lbfgs_search(ctx, learned.model, gp.dynamics, start, index))
+
+
+@partial(jax.jit, static_argnames=("policy", "horizon"))
+def _reference(simplified, policy, params, start, horizon: int) -> Reference:
+    """The simplified rollout of ``policy`` with ``params`` from ``start``."""
+    return Reference(*deterministic_rollout(simplified, policy, params, start, horizon))
+
+
+def _rebased_frame(ctx: LearningContext, first: FirstPolicy, records) -> RebasedFrame:
+    """Each rollout of ``records`` paired with its own policy's simplified rollout."""
+    system = ctx.system
+    simplified = simplified_model(system.simplified_step)
+    start = jnp.asarray(system.init_mean, dtype=float)
+    references = tuple(
+        _reference(
+            simplified,
+            ctx.policy,
+            first.params if record.kind == "initial" else stored_policy_params(ctx.run, record),
+            start,
+            system.horizon,
+        )
+        for record in records
+    )
+    init = Gaussian(jnp.zeros_like(start), jnp.asarray(system.init_cov, dtype=float))
+    return RebasedFrame(references, simplified, start, init, ctx.config.options.reference_inputs)

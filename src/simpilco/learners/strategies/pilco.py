@@ -41,7 +41,7 @@ class Pilco:
         seed = ctx.seed(0, "policy-init")
         return FirstPolicy(ctx.policy.init_params(seed, system.init_mean, system.init_cov))
 
-    def learn_model(self, ctx: LearningContext, first: FirstPolicy, trajectories) -> LearnedModel:
+    def learn_model(self, ctx: LearningContext, first: FirstPolicy, records) -> LearnedModel:
         system = ctx.system
         frame = ModelFrame.real_state(
             system.horizon, system.init_mean, system.init_cov, system.control_dim

@@ -17,6 +17,7 @@ provides
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -28,6 +29,7 @@ from simpilco.learners.context import LearningContext
 from simpilco.learners.learner_model import LearnerModel
 from simpilco.learners.model_fit import FittedGP
 from simpilco.learners.policy_search import SearchResult
+from simpilco.runs import RolloutRecord
 from simpilco.systems import LearningSystem
 
 __all__ = ["FirstPolicy", "Improvement", "LearnedModel", "Learner"]
@@ -116,9 +118,10 @@ class Learner(Protocol):
         ...
 
     def learn_model(
-        self, ctx: LearningContext, first: FirstPolicy, trajectories: list
+        self, ctx: LearningContext, first: FirstPolicy, records: Sequence[RolloutRecord]
     ) -> LearnedModel:
-        """The model of the real ``(states, controls)`` trajectories, before the GP."""
+        """The model of the real rollouts ``records`` (those that did not fail), before the
+        GP is trained on their :attr:`~simpilco.runs.RolloutRecord.trajectory`."""
         ...
 
     def improve(

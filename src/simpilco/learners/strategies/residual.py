@@ -51,13 +51,15 @@ class Residual:
         options = ctx.config.options
         return cma_first_policy(ctx, options.cma, options.residual_moments)
 
-    def learn_model(self, ctx: LearningContext, first: FirstPolicy, trajectories) -> LearnedModel:
+    def learn_model(self, ctx: LearningContext, first: FirstPolicy, records) -> LearnedModel:
         options = ctx.config.options
         if options.correction != "force":
             return LearnedModel(
                 ResidualFrame.for_system(ctx.system, options.residual_moments), ctx.system
             )
-        correction = fit_correction(ctx.system, trajectories, held=options.held_force)
+        correction = fit_correction(
+            ctx.system, [r.trajectory for r in records], held=options.held_force
+        )
         corrected = CorrectedSystem(ctx.system, correction.weights, options.held_force)
         return LearnedModel(
             ResidualFrame.for_system(corrected, options.residual_moments),
