@@ -3,7 +3,8 @@
 Users found the learning curve numbering rollouts from 1 (the files start at
 ``rollout_000``) with fractional ticks, and a ``residual`` run's figure
 calling the first policy's simplified-model trajectory a "reference" on
-rollouts of other policies.
+rollouts of other policies (and so a ``difference`` run whose reference is
+re-based on each policy).
 """
 
 from __future__ import annotations
@@ -44,10 +45,10 @@ def _labels(fig):
     return {t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().texts}
 
 
-def _run(path, learner):
+def _run(path, learner, **options):
     """A run directory of ``learner`` on the pendulum with rollouts 0 and 1 (no learning)."""
     system = get_system("pendulum")
-    config = LearnerConfig.build(learner, system="pendulum", seed=0)
+    config = LearnerConfig.build(learner, system="pendulum", seed=0, **options)
     run = RunDirectory.create(path, config, {"name": "pendulum", "config": {}})
     H, D, F = system.horizon, system.state_dim, system.control_dim
     states, controls = np.zeros((H + 1, D)), np.zeros((H, F))
@@ -64,16 +65,18 @@ def _run(path, learner):
 
 
 @pytest.mark.parametrize(
-    ("learner", "rollout", "drawn", "absent"),
+    ("learner", "options", "rollout", "drawn", "absent"),
     [
-        ("difference", 1, "reference of the difference model", None),
-        ("residual", 0, "simplified model, this policy", None),
-        ("residual", 1, None, "reference"),
-        ("pilco", 1, None, "reference"),
+        ("difference", {}, 1, "reference of the difference model", None),
+        ("difference", {"rebase_reference": True}, 0, "simplified model, this policy", None),
+        ("difference", {"rebase_reference": True}, 1, None, "reference"),
+        ("residual", {}, 0, "simplified model, this policy", None),
+        ("residual", {}, 1, None, "reference"),
+        ("pilco", {}, 1, None, "reference"),
     ],
 )
-def test_each_line_is_labelled_by_what_it_is(tmp_path, learner, rollout, drawn, absent):
-    run, system = _run(tmp_path / "run", learner)
+def test_each_line_is_labelled_by_what_it_is(tmp_path, learner, options, rollout, drawn, absent):
+    run, system = _run(tmp_path / "run", learner, **options)
     fig = draw_rollout(run, system, run.load_rollouts()[rollout])
     labels = _labels(fig)
     plt.close(fig)

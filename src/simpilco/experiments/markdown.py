@@ -17,7 +17,7 @@ from simpilco.experiments.machine import machine_info
 from simpilco.experiments.statistics import format_number, median_iqr, success_interval
 from simpilco.experiments.suite import SUITES, THESIS
 from simpilco.experiments.targets import Target, check_targets
-from simpilco.learners.config import LEARNERS
+from simpilco.learners.config import LEARNERS, LearnerConfig
 from simpilco.learners.strategies import strategy
 
 __all__ = [
@@ -244,7 +244,7 @@ def representative_section(
     else:
         policy = {"initial": "the CMA-ES policy found on the simplified model"}.get(kind, kind)
         shown = f"real rollout of {policy} (no GP prediction before it)"
-    if strategy(learner).models_the_reference:
+    if strategy(learner).models_the_reference(LearnerConfig.from_dict(run.record.learner)):
         shown += "; dashed: the simplified-model reference"
     return [
         f"Representative `{learner}` run (seed {seed}, the median of rollouts to success), "

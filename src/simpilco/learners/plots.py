@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from simpilco.learners.config import LearnerConfig
 from simpilco.learners.recording import predicted_observation
 from simpilco.learners.strategies import strategy
 from simpilco.runs import RolloutRecord, RunDirectory
@@ -38,16 +39,17 @@ def _pyplot():
     return plt
 
 
-def reference_label(learner: str, kind: str) -> str | None:
+def reference_label(config: LearnerConfig, kind: str) -> str | None:
     """What ``reference.npz``'s trajectory is on a rollout of kind ``kind``, or ``None``
     where it has nothing to do with the policy that ran.
 
     It is the simplified-model rollout of the first (CMA-ES) policy from the
     mean initial state: for ``difference`` the reference its GP models the
-    real system's difference from, on every rollout; for another learner only
-    the first policy's own prediction by the simplified model.
+    real system's difference from, on every rollout; for another learner (and
+    ``difference`` with ``rebase_reference``) only the first policy's own
+    prediction by the simplified model.
     """
-    if strategy(learner).models_the_reference:
+    if strategy(config.learner).models_the_reference(config):
         return "reference of the difference model (simplified model, first policy)"
     if kind == "initial":
         return "simplified model, this policy (mean start)"
@@ -97,7 +99,7 @@ def draw_rollout(
     prediction = run.load_arrays(record.policy_file) if record.kind == "policy" else None
     if prediction is not None:
         observed_means, observed_variances = predicted_observation(prediction)
-    label = reference_label(run.config.learner, record.kind)
+    label = reference_label(run.config, record.kind)
     reference = run.load_arrays("reference.npz") if label is not None else None
     t = record.times
     coordinates = list(range(system.state_dim)) if coordinates is None else list(coordinates)

@@ -39,7 +39,10 @@ class Difference:
 
     name = "difference"
     first_stage = "CMA-ES on the simplified model"
-    models_the_reference = True
+
+    def models_the_reference(self, config: LearnerConfig) -> bool:
+        """Yes, unless each policy is evaluated on its own reference (``rebase_reference``)."""
+        return not config.options.rebase_reference
 
     def initial_rollouts(self, config: LearnerConfig) -> int:
         return 1

@@ -22,7 +22,9 @@ class Pilco:
 
     name = "pilco"
     first_stage = "random controls"
-    models_the_reference = False
+
+    def models_the_reference(self, config: LearnerConfig) -> bool:
+        return False
 
     def initial_rollouts(self, config: LearnerConfig) -> int:
         return config.options.initial_rollouts

@@ -96,14 +96,16 @@ class Learner(Protocol):
     Attributes:
         name: its name (``--learner``).
         first_stage: what it does before its first real rollout, in words.
-        models_the_reference: its GP models the real system's difference from
-            the first policy's simplified-model trajectory (``reference.npz``),
-            which is then the reference of every prediction.
     """
 
     name: str
     first_stage: str
-    models_the_reference: bool
+
+    def models_the_reference(self, config: LearnerConfig) -> bool:
+        """Whether its GP, configured by ``config``, models the real system's difference
+        from the first policy's simplified-model trajectory (``reference.npz``), which is
+        then the reference of every prediction."""
+        ...
 
     def initial_rollouts(self, config: LearnerConfig) -> int:
         """Rollouts before the first model is learned."""

@@ -36,7 +36,9 @@ class Residual:
 
     name = "residual"
     first_stage = "CMA-ES on the simplified model"
-    models_the_reference = False
+
+    def models_the_reference(self, config: LearnerConfig) -> bool:
+        return False
 
     def initial_rollouts(self, config: LearnerConfig) -> int:
         return 1
