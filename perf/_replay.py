@@ -20,7 +20,7 @@ from typing import Any
 
 from simpilco.learners.api import open_run
 from simpilco.learners.context import LearningContext
-from simpilco.learners.loop import learning_context
+from simpilco.learners.loop import learning_context, model_of
 from simpilco.learners.model_fit import FittedGP, fit_dynamics_gp
 from simpilco.learners.progress import Reporter
 from simpilco.learners.recording import last_gp_optimum, latest_policy_params
@@ -68,10 +68,8 @@ def iterations(ctx: LearningContext, indices: list[int]) -> Iterator[Iteration]:
         if not 0 < index < len(records) or records[index].kind != "policy":
             raise SystemExit(f"rollout {index} of the run was not made by an optimised policy")
         before = records[:index]
-        usable = [r for r in before if not r.failed]
         clock = time.perf_counter()
-        learned = learner.learn_model(ctx, first, usable)
-        inputs, targets = learned.model.training_data([r.trajectory for r in usable], ctx.angles)
+        learned, inputs, targets = model_of(learner, ctx, first, before)
         gp = fit_dynamics_gp(ctx, inputs, targets, index, last_gp_optimum(ctx.run, before))
         seconds = time.perf_counter() - clock
         start = latest_policy_params(ctx.run, before, first.params)

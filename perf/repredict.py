@@ -43,7 +43,7 @@ from simpilco.engine import RBFParams, make_data, posterior
 from simpilco.engine.sparse_gp import fitc_posterior
 from simpilco.learners.api import open_run
 from simpilco.learners.context import LearningContext
-from simpilco.learners.loop import learning_context
+from simpilco.learners.loop import learning_context, model_of
 from simpilco.learners.model_fit import gp_padding, observation_noise
 from simpilco.learners.policy_search import evaluate
 from simpilco.learners.progress import Reporter
@@ -94,9 +94,7 @@ def repredict_run(path: Path) -> list[dict]:
     for record in records:
         if record.kind != "policy":
             continue
-        usable = [r for r in records[: record.index] if not r.failed]
-        learned = learner.learn_model(ctx, None, usable)
-        inputs, targets = learned.model.training_data([r.trajectory for r in usable], ctx.angles)
+        learned, inputs, targets = model_of(learner, ctx, None, records[: record.index])
         stored = ctx.run.load_arrays(record.policy_file)
         correction = metrics[record.index].get("correction")
         hyper = stored_gp_optimum(stored)

@@ -41,7 +41,7 @@ from simpilco.learners.recording import (
     metrics_line,
     record_real_rollout,
 )
-from simpilco.learners.strategies import FirstPolicy, Learner, strategy
+from simpilco.learners.strategies import FirstPolicy, LearnedModel, Learner, strategy
 from simpilco.runs import RolloutRecord, RunDirectory
 from simpilco.systems import LearningSystem
 
@@ -49,6 +49,7 @@ __all__ = [
     "RUN_STATES",
     "LearningResult",
     "learning_context",
+    "model_of",
     "resolve_defaults",
     "run_centres",
     "run_learning",
@@ -147,6 +148,19 @@ class LearningResult:
         return np.asarray(self.policy(self.params, jnp.asarray(state, dtype=float)))
 
 
+def model_of(
+    learner: Learner, ctx: LearningContext, first: FirstPolicy | None, records
+) -> tuple[LearnedModel, np.ndarray, np.ndarray]:
+    """``learner``'s model of the rollouts of ``records`` that did not fail, with its GP's
+    training inputs and targets."""
+    usable = [r for r in records if not r.failed]
+    if not usable:
+        raise RuntimeError("every recorded rollout failed; nothing to train the GP on")
+    learned = learner.learn_model(ctx, first, usable)
+    inputs, targets = learned.model.training_data([r.trajectory for r in usable], ctx.angles)
+    return learned, inputs, targets
+
+
 class _Loop:
     """One run of the loop: the context, the learner, the records so far."""
 
@@ -214,12 +228,8 @@ class _Loop:
         ctx, reporter = self.ctx, self.ctx.reporter
         index = len(records)
         started = time.perf_counter()
-        usable = [r for r in records if not r.failed]
-        if not usable:
-            raise RuntimeError("every recorded rollout failed; nothing to train the GP on")
         reporter.begin(f"rollout {index}: model learning")
-        learned = self.learner.learn_model(ctx, first, usable)
-        inputs, targets = learned.model.training_data([r.trajectory for r in usable], ctx.angles)
+        learned, inputs, targets = model_of(self.learner, ctx, first, records)
         reporter.update(f"GP training on {len(inputs)} points")
         gp = fit_dynamics_gp(ctx, inputs, targets, index, last_gp_optimum(ctx.run, records))
         gp_seconds = reporter.end()
