@@ -12,11 +12,15 @@ import csv
 import json
 import math
 import re
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+import simpilco
 from simpilco.cli import main
 from simpilco.errors import ConfigError
 from simpilco.experiments import BenchmarkSettings, run_benchmark, write_report
@@ -483,9 +487,13 @@ def test_report_tables_targets_csv_and_figures(tmp_path):
             {
                 **settings.to_dict(),
                 "invocations": [
-                    {
+                    {  # by a version that recorded neither its number nor its commit
                         "command": settings.command(),
-                        "machine": machine_module.machine_info(),
+                        "machine": {
+                            key: value
+                            for key, value in machine_module.machine_info().items()
+                            if key not in ("simpilco", "commit")
+                        },
                         "settings": settings.to_dict(),
                     },
                     {  # resumed with one worker and a longer wall budget
@@ -511,6 +519,11 @@ def test_report_tables_targets_csv_and_figures(tmp_path):
     assert "**PARTIAL RESULTS: 9 of 54 runs finished.**" in report
     assert settings.command() in report
     assert "Machine (where the last command ran)" in report
+    commit = machine_module.source_commit()
+    assert (
+        f"simpilco: ?, then {simpilco.__version__}" + (f" (commit {commit})." if commit else ".")
+        in report
+    )
     assert "Runs at once: 2, then 1 (" in report
     assert f"cart-poles, {settings.wall_budget:g} s, then 9000 s of wall-clock time." in report
     # the thesis' table for k100 beside ours (wall: 2 x 50, 2 x 51, 3 x 52 s)
@@ -788,3 +801,44 @@ def test_the_report_gives_the_real_interaction_in_the_systems_time_unit(tmp_path
     assert "| real interaction (steps) | wall (s) |" in table[0]
     row = next(line for line in table if line.startswith("| `residual`"))
     assert "| 400 |" in row  # two rollouts of 40 periods of 5 steps
+
+
+def test_the_machine_record_names_the_version_and_the_commit_that_ran(tmp_path):
+    """``benchmark.json`` names simpilco's version and the git commit of its source, marked
+    ``+`` when tracked files differ from it (checked against git itself, in a copy of this
+    checkout with one tracked file changed), and no commit outside a checkout."""
+    info = machine_module.machine_info()
+    assert info["simpilco"] == simpilco.__version__
+    source = Path(machine_module.__file__).resolve().parents[3]
+    if shutil.which("git") is None or not (source / ".git").exists():
+        pytest.skip("not a git checkout")
+    copy = tmp_path / "checkout"
+    subprocess.run(["git", "clone", "-q", str(source), str(copy)], check=True)
+    copied = copy / "src" / "simpilco" / "experiments" / "machine.py"
+    shutil.copy(machine_module.__file__, copied)  # this file as it is, committed there
+
+    def git(*args: str) -> str:
+        who = ["-c", "user.name=test", "-c", "user.email=test@example.org"]
+        done = subprocess.run(
+            ["git", *who, "-C", str(copy), *args], capture_output=True, text=True, check=True
+        )
+        return done.stdout.strip()
+
+    git("commit", "-q", "--allow-empty", "-am", "the machine record as tested")
+    head = git("rev-parse", "--short=12", "HEAD")
+    commit_of = f"import runpy; print(runpy.run_path({str(copied)!r})['source_commit']())"
+
+    def commit() -> str:
+        done = subprocess.run(
+            [sys.executable, "-c", commit_of], capture_output=True, text=True, check=True
+        )
+        return done.stdout.strip()
+
+    assert commit() == head
+    copied.write_text(copied.read_text() + "\n")
+    assert commit() == head + "+"
+    outside = tmp_path / "installed" / "machine.py"
+    outside.parent.mkdir()
+    shutil.copy(copied, outside)
+    commit_of = commit_of.replace(str(copied), str(outside))
+    assert commit() == "None"

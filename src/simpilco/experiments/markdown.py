@@ -140,6 +140,17 @@ def _in_turn(settings: dict[str, Any], invocations: list[dict], key: str, unit: 
     )
 
 
+def _versions(invocations: list[dict[str, Any]]) -> str:
+    """The simpilco version and commit of each command, in order, each once (``?`` where a
+    ``benchmark.json`` of a version before 0.8.0 did not record them)."""
+    seen = []
+    for invocation in invocations:
+        machine = invocation.get("machine", {})
+        commit = machine.get("commit")
+        seen.append(f"{machine.get('simpilco', '?')}" + (f" (commit {commit})" if commit else ""))
+    return ", then ".join(dict.fromkeys(seen))
+
+
 def _machine_lines(settings: dict[str, Any] | None) -> list[str]:
     invocations = (settings or {}).get("invocations") or []
     if invocations:
@@ -147,6 +158,8 @@ def _machine_lines(settings: dict[str, Any] | None) -> list[str]:
     else:
         machine, note = machine_info(), "where this report was written (no benchmark.json)"
     return [
+        f"simpilco: {_versions(invocations or [{'machine': machine}])}.",
+        "",
         f"Machine ({note}): {machine['platform']}, {machine['cpu']}, "
         f"{machine['cpu_count']} CPUs; Python {machine['python']}, JAX {machine['jax']} "
         f"(jaxlib {machine['jaxlib']}, backend {machine['jax_backend']}), "
