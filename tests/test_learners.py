@@ -193,54 +193,51 @@ def test_sparse_gp_takes_over_past_the_inducing_size(tmp_path, monkeypatch):
         assert "gp_inducing" not in saved
 
 
-def test_rebased_difference_trains_each_rollout_against_its_own_policys_rollout(
-    tmp_path, monkeypatch
-):
+def test_rebased_difference_trains_each_rollout_against_its_own_policys_rollout(difference_run):
     """``rebase_reference``: the GP's targets from each real rollout are the change of
     its offset from the simplified model's closed-loop rollout of the policy that made
     it (recomputed here step by step), not from the first policy's reference.
     ``reference_inputs``: the GP's inputs are the thesis' (dtheta, sin, cos, u for the
-    spring pendulum) followed by the reference state's features. Other learners refuse
-    both options."""
+    spring pendulum) followed by the reference state's features, and the model it
+    propagates is told so. Other learners refuse both options. (The model is formed from
+    the records of the shared two-rollout run, with those options switched on.)"""
+    import dataclasses
+
     import jax.numpy as jnp
 
-    import simpilco.learners.model_fit as model_fit
     from simpilco.engine import RBFParams, RBFPolicy
+    from simpilco.learners.loop import learning_context, model_of
+    from simpilco.learners.progress import Reporter
+    from simpilco.learners.strategies import strategy
 
-    fits, widths = [], []
-    original = model_fit.fit_gp
+    run = open_run(difference_run.run_dir)
+    system = get_system("pendulum-spring/k100", **run.config.system_overrides)
+    ctx = learning_context(run, system, Reporter(quiet=True))
+    options = dataclasses.replace(ctx.config.options, rebase_reference=True, reference_inputs=True)
+    ctx = dataclasses.replace(ctx, config=dataclasses.replace(ctx.config, options=options))
+    learner = strategy("difference")
+    records = run.load_rollouts()
+    assert [r.kind for r in records] == ["initial", "policy"]
+    learned, inputs, targets = model_of(learner, ctx, learner.first_policy(ctx), records)
 
-    def recording(inputs, targets, **kwargs):
-        fits.append(np.asarray(targets))
-        widths.append(np.asarray(inputs).shape[1])
-        return original(inputs, targets, **kwargs)
-
-    monkeypatch.setattr(model_fit, "fit_gp", recording)
-    out = tmp_path / "run"
-    learn("pendulum-spring/k100", "difference", 3, out, max_rollouts=3, confirm_rollouts=5,
-          rebase_reference=True, reference_inputs=True, **TINY_CMA)  # fmt: skip
-    system = get_system("pendulum-spring/k100", duration=1.0)
     policy = RBFPolicy.for_system(system, TINY_CMA["n_centres"])
-    with np.load(out / "policies" / "policy_001.npz") as saved:
+    with np.load(difference_run.run_dir / "policies" / "policy_001.npz") as saved:
         params = RBFParams(*(jnp.asarray(saved[name]) for name in RBFParams._fields))
     x, second = jnp.asarray(system.init_mean, dtype=float), []
     for _ in range(system.horizon):
         second.append(np.asarray(x))
         x = system.simplified_step(x, policy(params, x))
     second = np.asarray([*second, np.asarray(x)])
-    with np.load(out / "reference.npz") as stored:
+    with np.load(difference_run.run_dir / "reference.npz") as stored:
         first = stored["states"]
     assert np.abs(first - second).max() > 1e-3  # the two policies' references differ
-    records = open_run(out).load_rollouts()
-    assert len(fits) == 2 and fits[1].shape[0] == 2 * system.horizon
-    for record, reference, targets in zip(
-        records[:2], (first, second), np.split(fits[1], 2), strict=True
-    ):
+    assert targets.shape[0] == 2 * system.horizon
+    for record, reference, part in zip(records, (first, second), np.split(targets, 2), strict=True):
         offset = record.states - reference
-        np.testing.assert_allclose(targets, offset[1:] - offset[:-1], atol=1e-9)
-    assert widths == [4 + 3, 4 + 3]
-    options = open_run(out).config.options
-    assert options.reference_inputs is True and options.rebase_reference is True
+        np.testing.assert_allclose(part, offset[1:] - offset[:-1], atol=1e-9)
+    assert inputs.shape[1] == 4 + 3
+    assert learned.model.dynamics(None, ctx.angles).reference_inputs is True
+    assert not learner.models_the_reference(ctx.config)
     for option in ("reference_inputs", "rebase_reference"):
         with pytest.raises(ConfigError, match=f"{option} applies to the difference learner"):
             LearnerConfig.build(learner="residual", **{option: True})
