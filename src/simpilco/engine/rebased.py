@@ -32,7 +32,7 @@ from simpilco.engine.kernel import GPPosterior
 from simpilco.engine.policies import Policy
 from simpilco.engine.propagation import GPDynamics, Prediction, Reference
 
-__all__ = ["RebasedGPDynamics", "deterministic_rollout"]
+__all__ = ["RebasedGPDynamics", "deterministic_rollout", "policy_reference"]
 
 
 def deterministic_rollout(model, policy: Policy, params: Any, x0, horizon: int):
@@ -47,6 +47,12 @@ def deterministic_rollout(model, policy: Policy, params: Any, x0, horizon: int):
 
     _, (xs, us) = jax.lax.scan(body, x0, None, length=horizon)
     return jnp.concatenate([x0[None], xs]), us
+
+
+def policy_reference(simplified, policy: Policy, params: Any, start, horizon: int) -> Reference:
+    """``(x^A(theta), u^A(theta))``: the closed-loop rollout of ``simplified`` under the
+    policy with parameters ``params`` from ``start`` (module docstring)."""
+    return Reference(*deterministic_rollout(simplified, policy, params, start, horizon))
 
 
 @jax.tree_util.register_pytree_node_class
@@ -76,11 +82,8 @@ class RebasedGPDynamics:
         object.__setattr__(self, "angles", tuple(self.angles))
 
     def reference(self, policy: Policy, params: Any) -> Reference:
-        """``(x^A(theta), u^A(theta))``: the simplified rollout of ``policy`` from ``start``."""
-        states, controls = deterministic_rollout(
-            self.simplified, policy, params, self.start, self.horizon
-        )
-        return Reference(states, controls)
+        """:func:`policy_reference` of ``params`` on this model's simplified model."""
+        return policy_reference(self.simplified, policy, params, self.start, self.horizon)
 
     def propagate(
         self, policy: Policy, params: Any, cost: SaturatingCost, init: Gaussian

@@ -16,12 +16,11 @@ the reference is instead each policy's own simplified rollout
 
 from __future__ import annotations
 
-from functools import partial
-
 import jax
 import jax.numpy as jnp
 
-from simpilco.engine import Gaussian, Reference, deterministic_rollout, simplified_model
+from simpilco.engine import Gaussian, simplified_model
+from simpilco.engine.rebased import policy_reference
 from simpilco.learners.config import LearnerConfig
 from simpilco.learners.context import LearningContext
 from simpilco.learners.frame import ModelFrame, RebasedFrame
@@ -73,10 +72,9 @@ class Difference:
         return Improvement(lbfgs_search(ctx, learned.model, gp.dynamics, start, index))
 
 
-@partial(jax.jit, static_argnames=("policy", "horizon"))
-def _reference(simplified, policy, params, start, horizon: int) -> Reference:
-    """The simplified rollout of ``policy`` with ``params`` from ``start``."""
-    return Reference(*deterministic_rollout(simplified, policy, params, start, horizon))
+_reference = jax.jit(policy_reference, static_argnames=("policy", "horizon"))
+"""The engine's :func:`~simpilco.engine.rebased.policy_reference`, compiled once per policy
+shape and horizon."""
 
 
 def _rebased_frame(ctx: LearningContext, first: FirstPolicy, records) -> RebasedFrame:
