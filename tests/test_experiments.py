@@ -17,6 +17,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import jax
 import numpy as np
 import pytest
 
@@ -524,6 +525,8 @@ def test_report_tables_targets_csv_and_figures(tmp_path):
         f"simpilco: ?, then {simpilco.__version__}" + (f" (commit {commit})." if commit else ".")
         in report
     )
+    devices = jax.devices()  # the last command's machine is this one
+    assert f"backend {jax.default_backend()}, {len(devices)} x {devices[0].device_kind})" in report
     assert "Runs at once: 2, then 1 (" in report
     assert f"cart-poles, {settings.wall_budget:g} s, then 9000 s of wall-clock time." in report
     # the thesis' table for k100 beside ours (wall: 2 x 50, 2 x 51, 3 x 52 s)

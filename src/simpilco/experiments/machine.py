@@ -49,6 +49,7 @@ def machine_info() -> dict[str, Any]:
     except OSError:
         pass
     cache = os.environ.get("SIMPILCO_JAX_CACHE", "") or "~/.cache/simpilco/jax"
+    devices = jax.devices()
     return {
         "simpilco": simpilco.__version__,
         "commit": source_commit(),
@@ -60,5 +61,6 @@ def machine_info() -> dict[str, Any]:
         "jaxlib": jaxlib.__version__,
         "numpy": numpy.__version__,
         "jax_backend": jax.default_backend(),
+        "jax_devices": f"{len(devices)} x {devices[0].device_kind}",
         "jax_compilation_cache": cache,
     }

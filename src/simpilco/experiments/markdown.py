@@ -151,6 +151,11 @@ def _versions(invocations: list[dict[str, Any]]) -> str:
     return ", then ".join(dict.fromkeys(seen))
 
 
+def _devices(machine: dict[str, Any]) -> str:
+    """``", 1 x NVIDIA H100"``: the devices JAX ran on, or ``""`` where not recorded."""
+    return f", {machine['jax_devices']}" if machine.get("jax_devices") else ""
+
+
 def _machine_lines(settings: dict[str, Any] | None) -> list[str]:
     invocations = (settings or {}).get("invocations") or []
     if invocations:
@@ -162,7 +167,8 @@ def _machine_lines(settings: dict[str, Any] | None) -> list[str]:
         "",
         f"Machine ({note}): {machine['platform']}, {machine['cpu']}, "
         f"{machine['cpu_count']} CPUs; Python {machine['python']}, JAX {machine['jax']} "
-        f"(jaxlib {machine['jaxlib']}, backend {machine['jax_backend']}), "
+        f"(jaxlib {machine['jaxlib']}, backend {machine['jax_backend']}"
+        f"{_devices(machine)}), "
         f"NumPy {machine['numpy']}.",
         "",
         "Wall time is each run's own, from its `summary.json`: GP training, policy "
