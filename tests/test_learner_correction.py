@@ -244,6 +244,35 @@ def test_the_continuation_replayed_from_its_files_scores_as_the_run_did(tiny_run
     assert len(entry["variants"]["1e-4,1:1"]["stage_costs"]) == 2
 
 
+def test_the_candidates_of_the_sampled_choice_are_saved_and_scored_again(tiny_run):
+    """Every candidate of the sampled choice is in the iteration's policy file, in the order of
+    ``sampled_costs``, the one run among them; ``perf/candidate_success.py`` reads them from
+    there and scores them again as the run did, then on the real system."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "perf"))
+    from candidate_success import candidate_success
+
+    result, lines = tiny_run
+    replan = lines[1]["replan"]
+    with np.load(result.run_dir / "policies" / "policy_001.npz") as z:
+        candidates = z["candidate_params"]
+        ran = np.concatenate([z[k].ravel() for k in ("centres", "targets", "log_lengthscales")])
+    names = list(replan["sampled_costs"])
+    assert candidates.shape[0] == len(names)
+    np.testing.assert_array_equal(candidates[names.index(replan["chosen"])], ran)
+    (entry,) = candidate_success(Path(result.run_dir), [1], rollouts=2)
+    scored = {c["name"]: c for c in entry["candidates"]}
+    assert list(scored) == names
+    for name, recorded in replan["sampled_costs"].items():
+        assert scored[name]["sampled"] == pytest.approx(recorded, abs=1e-3)
+        assert scored[name]["real_success"] in (0.0, 0.5, 1.0)  # of 2 rollouts
+        assert np.isfinite(scored[name]["uncertain"])
+    assert entry["rules"]["sampled"]["chosen"] == replan["chosen"]
+    best = max(c["real_success"] for c in entry["candidates"])
+    assert entry["rules"]["best"]["real_success"] == best
+
+
 def test_residual_iteration_records_the_force(tiny_run):
     result, lines = tiny_run
     it = lines[1]

@@ -250,6 +250,7 @@ class _Loop:
                 "predicted_J": np.asarray(best.J),
                 **gp.arrays(),
                 **learned.arrays,
+                **improvement.arrays,
             },
         )
         record = self._rollout(index, "policy", best.params, policy_file)

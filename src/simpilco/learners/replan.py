@@ -64,13 +64,15 @@ def continuation_iterations(options) -> int:
 
 def replan(
     ctx: LearningContext, learned, dynamics, warm: SearchResult, index: int
-) -> tuple[SearchResult, dict[str, Any]]:
+) -> tuple[SearchResult, dict[str, Any], np.ndarray | None]:
     """CMA-ES on the corrected model, refined, then L-BFGS; the better of it and ``warm``.
 
-    Returns the chosen result and the metrics of the comparison; with
-    ``replan_select = "sampled"`` they include the seconds of each part of
-    the search (``cma_seconds``, ``seconds_continuation``,
-    ``seconds_lbfgs_replan``, ``seconds_sampled``).
+    Returns the chosen result, the metrics of the comparison and, with
+    ``replan_select = "sampled"``, the candidates' flat parameters ``(P, n)``
+    in the order of the metrics' ``sampled_costs`` (else ``None``). With
+    ``"sampled"`` the metrics include the seconds of each part of the search
+    (``cma_seconds``, ``seconds_continuation``, ``seconds_lbfgs_replan``,
+    ``seconds_sampled``).
     """
     options = ctx.config.options
     ctx.reporter.update(_CMA)
@@ -97,7 +99,7 @@ def replan(
     )
     chosen = "replan" if searched.J < warm.J else "warm"
     record |= {"J_warm": warm.J, "J_replan": searched.J, "chosen": chosen}
-    return (searched if chosen == "replan" else warm), record
+    return (searched if chosen == "replan" else warm), record, None
 
 
 def _sampled(
@@ -108,7 +110,7 @@ def _sampled(
     found: InitialPolicy,
     record: dict,
     index: int,
-) -> tuple[SearchResult, dict[str, Any]]:
+) -> tuple[SearchResult, dict[str, Any], np.ndarray]:
     """:func:`replan` with ``replan_select = "sampled"`` (module docstring)."""
     options = ctx.config.options
     clock = time.perf_counter()
@@ -158,4 +160,4 @@ def _sampled(
         "chosen": chosen,
         "sampled_costs": dict(zip(names, (float(c) for c in costs), strict=True)),
     }
-    return result, record
+    return result, record, flats

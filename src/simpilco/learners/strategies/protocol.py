@@ -83,11 +83,13 @@ class Improvement:
         result: the chosen policy and its prediction.
         metrics: entries of the ``metrics.jsonl`` line.
         log: a line for the progress log, or ``None``.
+        arrays: arrays written to the iteration's policy file beside the policy.
     """
 
     result: SearchResult
     metrics: dict[str, Any] = field(default_factory=dict)
     log: str | None = None
+    arrays: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 class Learner(Protocol):

@@ -1,0 +1,173 @@
+"""How often each candidate of ``residual``'s sampled choice works on the real system. Prints JSON.
+
+For each ``--rollouts`` index ``i`` of a ``residual`` run, this takes the
+candidates the iteration chose among (``candidate_params`` of its policy
+file; for a run made before they were saved, the iteration's policy search
+is replayed, as ``perf/replan_profile.py`` does) and the model it chose with
+(rebuilt from the run's files), and gives each candidate:
+
+* ``sampled``: the learner's score, the mean cost of rollouts of the corrected
+  model plus the GP's mean from the iteration's own starts;
+* ``uncertain``: the mean cost of particles of the same model with the GP's
+  uncertainty drawn at every step, from the same starts,
+
+  .. math::  x_{t+1} = f_W(x_t, u_t) + m_g(\\phi_t)
+             + \\sqrt{\\sigma_g^2(\\phi_t) + \\sigma_n^2}\\,\\varepsilon_t, \\quad
+             u_t = \\pi_\\theta(x_t),
+
+  ``sigma_g^2`` the GP's latent variance, ``sigma_n^2`` its noise variance,
+  ``epsilon_t ~ N(0, I)``, the same draws for every candidate;
+* ``real_success``: the share of ``--real-rollouts`` rollouts on the real
+  system (seeds ``100000 + k``, none of them the run's own) that pass the
+  success test, and ``real_cost``, their mean realised cost.
+
+``rules`` gives the candidate each way of choosing picks and its real
+success: ``sampled`` (the learner's), ``uncertain`` and ``best`` (the
+highest real success, what a perfect choice would get).
+
+Usage::
+
+    .venv/bin/python perf/candidate_success.py RUN_DIR --rollouts 1 --real-rollouts 20
+"""
+
+from __future__ import annotations
+
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from _output import print_results
+from _replay import Iteration, iterations, replay_arguments, residual_run
+
+from simpilco.engine import SaturatingCost, cost, dynamics_features
+from simpilco.engine.gp import predict
+from simpilco.engine.residual import simplified_model
+from simpilco.learners.initial_policy import sampled_costs, unravel_flat
+from simpilco.learners.model_fit import observation_noise
+from simpilco.learners.progress import Reporter
+from simpilco.learners.replan import SAMPLED_STARTS
+from simpilco.learners.residual import with_gp_mean
+from simpilco.learners.strategies.residual import Residual
+
+
+@partial(jax.jit, static_argnames=("policy", "horizon", "angles"))
+def _uncertain(model, gp, noise, policy, flats, starts, saturating, horizon, angles):
+    """``(P,)`` mean particle cost of each flat policy (module docstring)."""
+    keys = jax.random.split(jax.random.PRNGKey(7), starts.shape[0])  # one stream a particle
+
+    def score(flat):
+        prepared = policy.prepare(unravel_flat(policy)(flat))
+
+        def particle(x0, key):
+            def step(x, k):
+                u = policy.control_prepared(prepared, x)
+                phi = dynamics_features(x[None], jnp.reshape(u, (1, -1)), angles)
+                mean, var = predict(gp, phi)
+                spread = jnp.sqrt(var[0] + noise) * jax.random.normal(k, x.shape)
+                nxt = model(x, u) + mean[0] + spread
+                return nxt, nxt
+
+            states = jax.lax.scan(step, x0, jax.random.split(key, horizon))[1]
+            return cost(saturating, states, angles).sum()
+
+        return jax.vmap(particle)(starts, keys).mean()
+
+    return jax.vmap(score)(flats)
+
+
+def _candidates(ctx, it: Iteration) -> tuple[list[str], np.ndarray]:
+    """The names and flat parameters of iteration ``it``'s candidates: from its policy file,
+    else from its policy search replayed."""
+    line = ctx.run.load_metrics()[it.index]
+    stored = ctx.run.load_arrays(f"policies/policy_{it.index:03d}.npz")
+    if stored is not None and "candidate_params" in stored:
+        return list(line["replan"]["sampled_costs"]), np.asarray(stored["candidate_params"])
+    improvement = Residual().improve(ctx, it.learned, it.gp, it.start, it.index)
+    names = list(improvement.metrics["replan"]["sampled_costs"])
+    return names, np.asarray(improvement.arrays["candidate_params"])
+
+
+def _real(ctx, flat, rollouts: int) -> tuple[float, float]:
+    """Share of real rollouts of the flat policy that succeed, and their mean realised cost."""
+    system, act = ctx.system, jax.jit(ctx.policy.__call__)
+    params = unravel_flat(ctx.policy)(jnp.asarray(flat))
+    saturating, angles = SaturatingCost.from_spec(system.cost), tuple(system.angle_indices)
+    successes, costs = 0, []
+    for k in range(rollouts):
+        done = system.real_rollout(
+            lambda s: np.asarray(act(params, jnp.asarray(s, dtype=float))), seed=100_000 + k
+        )
+        successes += bool(system.in_bounds(done.states) and system.is_success(done))
+        costs.append(float(cost(saturating, jnp.asarray(done.states[1:]), angles).sum()))
+    return successes / rollouts, float(np.mean(costs))
+
+
+def candidate_success(path, indices: list[int], rollouts: int) -> list[dict]:
+    """One entry per iteration of the ``residual`` run ``path`` (module docstring)."""
+    entries = []
+    with residual_run(path, Reporter(quiet=True)) as ctx:
+        for it in iterations(ctx, indices):
+            names, flats = _candidates(ctx, it)
+            entries.append(_entry(ctx, it, names, flats, rollouts))
+    return entries
+
+
+def _entry(ctx, it: Iteration, names: list[str], flats: np.ndarray, rollouts: int) -> dict:
+    system, gp = ctx.system, it.gp
+    starts = system.sample_initial_states(
+        np.random.default_rng(ctx.seed(it.index, "sampled")), SAMPLED_STARTS
+    )
+    model = simplified_model(it.learned.system.simplified_step)
+    noise = 2.0 * np.asarray(observation_noise(gp.hyperparameters))  # the GP's noise variance
+    scores = {
+        "sampled": sampled_costs(
+            with_gp_mean(model, gp.dynamics, ctx.angles), system, ctx.policy, flats, starts
+        ),
+        "uncertain": np.asarray(
+            _uncertain(
+                model,
+                gp.dynamics,
+                jnp.asarray(noise),
+                ctx.policy,
+                jnp.asarray(flats),
+                jnp.asarray(starts),
+                SaturatingCost.from_spec(system.cost),
+                int(system.horizon),
+                tuple(system.angle_indices),
+            )
+        ),
+    }
+    real = [_real(ctx, flat, rollouts) for flat in flats]
+    success = np.array([r[0] for r in real])
+    picks = {rule: int(np.argmin(values)) for rule, values in scores.items()}
+    picks["best"] = int(np.argmax(success))
+    return {
+        "rollout": it.index,
+        "candidates": [
+            {
+                "name": name,
+                **{rule: round(float(values[i]), 3) for rule, values in scores.items()},
+                "real_success": float(success[i]),
+                "real_cost": round(real[i][1], 3),
+            }
+            for i, name in enumerate(names)
+        ],
+        "rules": {
+            rule: {"chosen": names[i], "real_success": float(success[i])}
+            for rule, i in picks.items()
+        },
+    }
+
+
+def main() -> None:
+    parser = replay_arguments(__doc__.splitlines()[0])
+    parser.add_argument("--real-rollouts", type=int, default=20, help="real rollouts a candidate")
+    args = parser.parse_args()
+    indices = [int(i) for i in args.rollouts.split(",")]
+    entries = candidate_success(args.run, indices, args.real_rollouts)
+    print_results({"benchmark": "candidate success", "run": str(args.run), "iterations": entries})
+
+
+if __name__ == "__main__":
+    main()
