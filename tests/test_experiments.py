@@ -465,6 +465,44 @@ def test_report_of_learners_without_targets_says_so_instead_of_an_empty_table(tm
     assert "| configuration | target | measured | met |" not in report
 
 
+def test_a_directory_of_several_commands_plans_the_runs_of_all_of_them(tmp_path):
+    """20 seeds of one learner and 5 of another into one directory, as the results of a
+    suite are gathered: the report counts the runs of both commands, each run once."""
+    out = tmp_path / "b"
+    k100 = "pendulum-spring/k100"
+    commands = [
+        BenchmarkSettings.resolve(
+            "thesis", learners=learners, seeds=seeds, systems=(k100,), out=out
+        ).to_dict()
+        for learners, seeds in ((("residual",), 3), (("pilco", "residual"), 2))
+    ]
+    (out / "runs").mkdir(parents=True)
+    (out / "benchmark.json").write_text(
+        json.dumps(
+            {
+                **commands[-1],
+                "invocations": [
+                    {
+                        "command": f"command {i}",
+                        "machine": machine_module.machine_info(),
+                        "settings": c,
+                    }
+                    for i, c in enumerate(commands)
+                ],
+            }
+        )
+    )
+    for learner, seed in (("residual", 0), ("residual", 1), ("residual", 2), ("pilco", 0)):
+        fake_run(run_path(out, learner, k100, seed), learner, k100, seed, to_success=1,
+                 rollouts=1, max_rollouts=15)  # fmt: skip
+    write_report(out)
+    assert "**PARTIAL RESULTS: 4 of 5 runs finished.**" in (out / "report.md").read_text()
+    fake_run(run_path(out, "pilco", k100, 1), "pilco", k100, 1, to_success=1, rollouts=1,
+             max_rollouts=15)  # fmt: skip
+    write_report(out)
+    assert "PARTIAL RESULTS" not in (out / "report.md").read_text()
+
+
 def test_report_tables_targets_csv_and_figures(tmp_path):
     out = tmp_path / "b"
     settings = BenchmarkSettings.resolve("thesis", seeds=3, out=out, workers=2)

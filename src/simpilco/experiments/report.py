@@ -16,6 +16,7 @@ from __future__ import annotations
 import csv
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from simpilco.experiments.collect import RunData, collect
 from simpilco.experiments.figures import learning_figure
@@ -54,6 +55,25 @@ def write_csv(path: Path, runs: list[RunData], out: Path) -> Path:
     return path
 
 
+def _planned(settings: dict[str, Any] | None) -> int | None:
+    """Runs the directory's commands asked for: the distinct ``(learner, system, seed)`` of
+    every command of ``benchmark.json`` (a directory can hold several, say 20 seeds of one
+    learner and 5 of others), or ``None`` for an unknown suite."""
+    if not settings or settings.get("suite") not in SUITES:
+        return None
+    commands = [i["settings"] for i in settings.get("invocations") or []] or [settings]
+    suite = SUITES[settings["suite"]]
+    return len(
+        {
+            (learner, system, seed)
+            for command in commands
+            for learner in command["learners"]
+            for system in command.get("systems") or suite.systems
+            for seed in range(command["seeds"])
+        }
+    )
+
+
 def write_report(out: str | Path, targets: Sequence[Target] = TARGETS) -> list[Path]:
     """Write ``results.csv``, ``report.md`` and ``figures/*.png`` under ``out``, checking
     ``targets``; returns the files written."""
@@ -69,13 +89,7 @@ def write_report(out: str | Path, targets: Sequence[Target] = TARGETS) -> list[P
     for run in finished:
         sections.setdefault(run.system, {}).setdefault(run.learner, [])
         sections[run.system][run.learner].append(run)
-    planned = None
-    if settings:
-        suite = SUITES.get(settings.get("suite", ""))
-        if suite is not None:
-            systems = settings.get("systems", suite.systems)
-            planned = len(systems) * len(settings["learners"]) * settings["seeds"]
-    lines = header(settings, runs, planned) + targets_section(sections, targets)
+    lines = header(settings, runs, _planned(settings)) + targets_section(sections, targets)
     for system, by_learner in sections.items():
         lines += [f"## {system}", "", *thesis_table(system, by_learner), ""]
         lines += [*detail_table(by_learner), ""]
