@@ -40,7 +40,7 @@ import numpy as np
 from _output import print_results
 from _replay import Iteration, iterations, replay_arguments, residual_run
 
-from simpilco.engine import SaturatingCost, cost, dynamics_features
+from simpilco.engine import cost, dynamics_features
 from simpilco.engine.gp import predict
 from simpilco.engine.residual import simplified_model
 from simpilco.learners.initial_policy import sampled_costs, unravel_flat
@@ -79,27 +79,26 @@ def _uncertain(model, gp, noise, policy, flats, starts, saturating, horizon, ang
 def _candidates(ctx, it: Iteration) -> tuple[list[str], np.ndarray]:
     """The names and flat parameters of iteration ``it``'s candidates: from its policy file,
     else from its policy search replayed."""
-    line = ctx.run.load_metrics()[it.index]
     stored = ctx.run.load_arrays(f"policies/policy_{it.index:03d}.npz")
     if stored is not None and "candidate_params" in stored:
+        line = ctx.run.load_metrics()[it.index]
         return list(line["replan"]["sampled_costs"]), np.asarray(stored["candidate_params"])
     improvement = Residual().improve(ctx, it.learned, it.gp, it.start, it.index)
     names = list(improvement.metrics["replan"]["sampled_costs"])
     return names, np.asarray(improvement.arrays["candidate_params"])
 
 
-def _real(ctx, flat, rollouts: int) -> tuple[float, float]:
-    """Share of real rollouts of the flat policy that succeed, and their mean realised cost."""
-    system, act = ctx.system, jax.jit(ctx.policy.__call__)
-    params = unravel_flat(ctx.policy)(jnp.asarray(flat))
-    saturating, angles = SaturatingCost.from_spec(system.cost), tuple(system.angle_indices)
+def _real(ctx, act, flat, rollouts: int) -> tuple[float, float]:
+    """Share of real rollouts of the flat policy that succeed, as the learning loop judges a
+    rollout, and their mean realised cost; ``act`` is the jitted policy."""
+    system, params = ctx.system, ctx.params_from_vector(flat)
     successes, costs = 0, []
     for k in range(rollouts):
         done = system.real_rollout(
             lambda s: np.asarray(act(params, jnp.asarray(s, dtype=float))), seed=100_000 + k
         )
         successes += bool(system.in_bounds(done.states) and system.is_success(done))
-        costs.append(float(cost(saturating, jnp.asarray(done.states[1:]), angles).sum()))
+        costs.append(float(np.nansum(system.cost_of(done.states)[1:])))
     return successes / rollouts, float(np.mean(costs))
 
 
@@ -132,13 +131,14 @@ def _entry(ctx, it: Iteration, names: list[str], flats: np.ndarray, rollouts: in
                 ctx.policy,
                 jnp.asarray(flats),
                 jnp.asarray(starts),
-                SaturatingCost.from_spec(system.cost),
+                ctx.cost,
                 int(system.horizon),
-                tuple(system.angle_indices),
+                ctx.angles,
             )
         ),
     }
-    real = [_real(ctx, flat, rollouts) for flat in flats]
+    act = jax.jit(ctx.policy.__call__)  # compiled once for every candidate
+    real = [_real(ctx, act, flat, rollouts) for flat in flats]
     success = np.array([r[0] for r in real])
     picks = {rule: int(np.argmin(values)) for rule, values in scores.items()}
     picks["best"] = int(np.argmax(success))
