@@ -44,3 +44,32 @@ def test_readme_api_example_runs(tmp_path, monkeypatch, capsys):
     printed = capsys.readouterr().out
     assert printed.strip(), "the example prints what it learned"
     assert (tmp_path / "runs").is_dir(), "the example writes its run directory under runs/"
+
+
+def systems_table(text: str) -> dict[str, list[str]]:
+    """The rows of the table under the README's "Systems" heading: name -> cells."""
+    _, found, section = text.partition("## Systems\n")
+    if not found:
+        raise LookupError("the README has no '## Systems' heading")
+    section = section.partition("\n## ")[0]
+    rows = {}
+    for line in section.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if line.startswith("| `"):
+            rows[cells[0].strip("`")] = cells[1:]
+    return rows
+
+
+def test_the_systems_table_states_each_named_systems_own_parameters():
+    from simpilco.systems.registry import NAMED
+
+    rows = systems_table(README.read_text())
+    assert set(rows) <= set(NAMED), set(rows) - set(NAMED)
+    assert {"pendulum-spring/k100", "cartpole-band/k25"} <= set(rows)
+    for name, cells in rows.items():
+        config = NAMED[name]
+        k, u_max, dt, duration = cells[:4]
+        assert float(k) == config.k, name
+        assert float(u_max.split()[0]) == config.u_max, name
+        assert float(dt) == config.dt, name
+        assert float(duration) == config.duration, name
