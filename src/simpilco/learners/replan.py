@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from jax.flatten_util import ravel_pytree
@@ -40,7 +40,14 @@ from simpilco.learners.policy_search import SearchResult, evaluate, lbfgs_search
 from simpilco.learners.refinement import CONTINUATION_SCALES, refine_by_continuation
 from simpilco.learners.residual import with_gp_mean
 
-__all__ = ["SAMPLED_PARTS", "SAMPLED_STARTS", "WARM_PART", "continuation_iterations", "replan"]
+__all__ = [
+    "SAMPLED_PARTS",
+    "SAMPLED_STARTS",
+    "WARM_PART",
+    "Replanned",
+    "continuation_iterations",
+    "replan",
+]
 
 SAMPLED_STARTS = 100
 """Initial states of the sampled rollouts that ``replan_select = "sampled"`` scores with."""
@@ -57,22 +64,29 @@ the progress line shows for each, and the key of its seconds in the search's rec
 WARM_PART, _CMA, _CONTINUATION, _LBFGS, _CHOICE = SAMPLED_PARTS
 
 
+class Replanned(NamedTuple):
+    """What :func:`replan` ran and chose."""
+
+    result: SearchResult
+    """The chosen policy's search result."""
+    record: dict[str, Any]
+    """The comparison's metrics (``metrics.jsonl``'s ``replan``)."""
+    candidates: np.ndarray | None = None
+    """With ``replan_select = "sampled"``, the candidates' flat parameters ``(P, n)`` in the
+    order of the record's ``sampled_costs``."""
+
+
 def continuation_iterations(options) -> int:
     """L-BFGS iterations per stage of the continuation: half the refinement's."""
     return max(options.cma.refine_iterations // 2, 1)
 
 
-def replan(
-    ctx: LearningContext, learned, dynamics, warm: SearchResult, index: int
-) -> tuple[SearchResult, dict[str, Any], np.ndarray | None]:
+def replan(ctx: LearningContext, learned, dynamics, warm: SearchResult, index: int) -> Replanned:
     """CMA-ES on the corrected model, refined, then L-BFGS; the better of it and ``warm``.
 
-    Returns the chosen result, the metrics of the comparison and, with
-    ``replan_select = "sampled"``, the candidates' flat parameters ``(P, n)``
-    in the order of the metrics' ``sampled_costs`` (else ``None``). With
-    ``"sampled"`` the metrics include the seconds of each part of the search
-    (``cma_seconds``, ``seconds_continuation``, ``seconds_lbfgs_replan``,
-    ``seconds_sampled``).
+    With ``replan_select = "sampled"`` the record includes the seconds of each
+    part of the search (``cma_seconds``, ``seconds_continuation``,
+    ``seconds_lbfgs_replan``, ``seconds_sampled``) and the candidates are kept.
     """
     options = ctx.config.options
     ctx.reporter.update(_CMA)
@@ -99,7 +113,7 @@ def replan(
     )
     chosen = "replan" if searched.J < warm.J else "warm"
     record |= {"J_warm": warm.J, "J_replan": searched.J, "chosen": chosen}
-    return (searched if chosen == "replan" else warm), record, None
+    return Replanned(searched if chosen == "replan" else warm, record)
 
 
 def _sampled(
@@ -110,7 +124,7 @@ def _sampled(
     found: InitialPolicy,
     record: dict,
     index: int,
-) -> tuple[SearchResult, dict[str, Any], np.ndarray]:
+) -> Replanned:
     """:func:`replan` with ``replan_select = "sampled"`` (module docstring)."""
     options = ctx.config.options
     clock = time.perf_counter()
@@ -160,4 +174,4 @@ def _sampled(
         "chosen": chosen,
         "sampled_costs": dict(zip(names, (float(c) for c in costs), strict=True)),
     }
-    return result, record, flats
+    return Replanned(result, record, flats)

@@ -81,12 +81,13 @@ class Residual:
         if options.correction != "force" or not options.replan:
             return Improvement(warm)
         warm_seconds = time.perf_counter() - clock
-        chosen, record, candidates = replan(ctx, learned, gp.dynamics, warm, index)
-        record["seconds_lbfgs_warm"] = warm_seconds
+        replanned = replan(ctx, learned, gp.dynamics, warm, index)
+        record = replanned.record | {"seconds_lbfgs_warm": warm_seconds}
         log = (
             f"rollout {index}: CMA-ES on the corrected model then L-BFGS: J = "
             f"{record['J_replan']:.2f}; L-BFGS from the previous policy: J = "
             f"{record['J_warm']:.2f}; ran the {record['chosen']} one"
         )
+        candidates = replanned.candidates
         arrays = {} if candidates is None else {"candidate_params": candidates}
-        return Improvement(chosen, {"replan": record}, log, arrays)
+        return Improvement(replanned.result, {"replan": record}, log, arrays)
