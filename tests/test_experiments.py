@@ -634,11 +634,23 @@ def test_residual_targets_compare_with_difference(tmp_path, system, residual, me
         by_learner[run.learner].append(run)
     found = {t: (m, ok) for t, m, ok in check_targets(TARGETS, system, by_learner)}
     rate = sum(n is not None for n in residual) / 3
-    assert found["`residual` success rate >= 90%"] == (f"{rate:.0%}", rate >= 0.9)
+    assert found["`residual` success rate >= 95%"] == (f"{rate:.0%}", rate >= 0.95)
+    median = sorted(n or math.inf for n in residual)[1]
+    assert found["`residual` median real rollouts to success <= 2"][1] is (median <= 2)
     relation = "<" if "mismatch" in system else "<="
     measured, ok = found[f"`residual` median real rollouts to success {relation} `difference`'s"]
     assert ok is met
     assert measured.endswith(" vs 3")
+
+
+def test_residual_targets_on_a_user_system_ask_only_a_success_rate(tmp_path):
+    out = tmp_path / "b"
+    for seed, count in enumerate([3, 4, None]):
+        fake_run(run_path(out, "residual", "mountain-car", seed), "residual", "mountain-car",
+                 seed, to_success=count, rollouts=count or 6, max_rollouts=6)  # fmt: skip
+    found = {t: (m, ok) for t, m, ok in check_targets(TARGETS, "mountain-car",
+                                                      {"residual": collect(out)})}  # fmt: skip
+    assert found == {"`residual` success rate >= 90%": ("67%", False)}
 
 
 @pytest.mark.parametrize(

@@ -21,7 +21,7 @@ from typing import NamedTuple, Protocol
 
 from simpilco.experiments.collect import RunData
 from simpilco.experiments.statistics import format_number, quantile
-from simpilco.experiments.suite import THESIS
+from simpilco.experiments.suite import SUITES, THESIS
 
 __all__ = [
     "TARGETS",
@@ -248,14 +248,26 @@ def _thesis_targets() -> list[Target]:
     return targets
 
 
+def _residual_targets() -> list[Target]:
+    """``residual``: on every thesis and mismatch configuration a median of at most 2 real
+    rollouts to success and at least 95 % success; on the user systems at least 90 %."""
+    targets: list[Target] = []
+    for system in (*SUITES["thesis"].systems, *SUITES["mismatch"].systems):
+        targets += [
+            MedianRolloutsAtMost("residual", system, 2),
+            SuccessRateAtLeast("residual", system, 0.95),
+        ]
+    return targets + [SuccessRateAtLeast("residual", s, 0.9) for s in SUITES["user"].systems]
+
+
 TARGETS: tuple[Target, ...] = (
     # pilco against published PILCO results, and within a budget on two thesis configurations
     MedianRolloutsAtMost("pilco", "cartpole", 8),
     AllSeedsWithin("pilco", "pendulum-spring/k100", 15),
     AllSeedsWithin("pilco", "cartpole-band/k25", 15),
     *_thesis_targets(),
+    *_residual_targets(),
     # residual at least as good as difference, strictly better on a wrong simplified model
-    SuccessRateAtLeast("residual", None, 0.9),
     FewerRollouts(
         "residual",
         "difference",
