@@ -17,6 +17,8 @@ is replayed, as ``perf/replan_profile.py`` does) and the model it chose with
 
   ``sigma_g^2`` the GP's latent variance, ``sigma_n^2`` its noise variance,
   ``epsilon_t ~ N(0, I)``, the same draws for every candidate;
+* ``model_success``: the share of the ``sampled`` rollouts (the corrected model
+  plus the GP's mean, from the same starts) that pass the success test;
 * ``real_success``: the share of ``--real-rollouts`` rollouts on the real
   system (seeds ``100000 + k``, none of them the run's own) that pass the
   success test, and ``real_cost``, their mean realised cost.
@@ -43,7 +45,7 @@ from _replay import Iteration, iterations, replay_arguments, residual_run
 from simpilco.engine import cost, dynamics_features
 from simpilco.engine.gp import predict
 from simpilco.engine.residual import simplified_model
-from simpilco.learners.initial_policy import sampled_costs, unravel_flat
+from simpilco.learners.initial_policy import rollouts_succeed, sampled_costs, unravel_flat
 from simpilco.learners.model_fit import observation_noise
 from simpilco.learners.progress import Reporter
 from simpilco.learners.replan import SAMPLED_STARTS
@@ -119,10 +121,13 @@ def _entry(ctx, it: Iteration, names: list[str], flats: np.ndarray, rollouts: in
     )
     model = simplified_model(it.learned.system.simplified_step)
     noise = 2.0 * np.asarray(observation_noise(gp.hyperparameters))  # the GP's noise variance
+    mean_model = with_gp_mean(model, gp.dynamics, ctx.angles)
+    model_success = [
+        float(np.mean(rollouts_succeed(mean_model, system, ctx.policy, flat, starts)))
+        for flat in flats
+    ]
     scores = {
-        "sampled": sampled_costs(
-            with_gp_mean(model, gp.dynamics, ctx.angles), system, ctx.policy, flats, starts
-        ),
+        "sampled": sampled_costs(mean_model, system, ctx.policy, flats, starts),
         "uncertain": np.asarray(
             _uncertain(
                 model,
@@ -148,6 +153,7 @@ def _entry(ctx, it: Iteration, names: list[str], flats: np.ndarray, rollouts: in
             {
                 "name": name,
                 **{rule: round(float(values[i]), 3) for rule, values in scores.items()},
+                "model_success": model_success[i],
                 "real_success": float(success[i]),
                 "real_cost": round(real[i][1], 3),
             }

@@ -16,6 +16,7 @@ from simpilco.errors import ConfigError
 from simpilco.learners import LearnerConfig, learn, resume
 from simpilco.learners.correction import CorrectedSystem, corrected_step, fit_correction
 from simpilco.learners.refinement import CONTINUATION_SCALES
+from simpilco.learners.replan import SAMPLED_STARTS
 from simpilco.systems import LearningSystem, get_system
 
 # Basis b(x, u) of the cart-pole: [x_c, dx_c, dtheta, u, sin theta, cos theta, 1].
@@ -268,6 +269,8 @@ def test_the_candidates_of_the_sampled_choice_are_saved_and_scored_again(tiny_ru
         assert scored[name]["sampled"] == pytest.approx(recorded, abs=1e-3)
         assert scored[name]["real_success"] in (0.0, 0.5, 1.0)  # of 2 rollouts
         assert np.isfinite(scored[name]["uncertain"])
+        share = scored[name]["model_success"] * SAMPLED_STARTS  # of the sampled rollouts
+        assert 0 <= share <= SAMPLED_STARTS and share == pytest.approx(round(share))
     assert entry["rules"]["sampled"]["chosen"] == replan["chosen"]
     best = max(c["real_success"] for c in entry["candidates"])
     assert entry["rules"]["best"]["real_success"] == best
