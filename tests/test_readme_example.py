@@ -54,9 +54,9 @@ def systems_table(text: str) -> dict[str, list[str]]:
     section = section.partition("\n## ")[0]
     rows = {}
     for line in section.splitlines():
-        cells = [c.strip() for c in line.strip().strip("|").split("|")]
         if line.startswith("| `"):
-            rows[cells[0].strip("`")] = cells[1:]
+            name, *cells = (c.strip() for c in line.strip().strip("|").split("|"))
+            rows[name.strip("`")] = cells
     return rows
 
 

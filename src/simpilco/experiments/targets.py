@@ -5,8 +5,9 @@ configuration) and a bound; checked against the finished runs of one
 configuration (learner -> its runs, one per seed) it gives a
 :class:`TargetCheck` row, or nothing where it does not apply (no runs of its
 learner). :data:`TARGETS` are the project's own: ``pilco`` against published
-PILCO results, ``difference`` against the thesis' tables (:data:`THESIS`) and
-``pilco``, ``residual`` against ``difference``.
+PILCO results, ``difference`` against the thesis' tables (:data:`THESIS`),
+``residual``'s own bounds on rollouts and success, and ``pilco``, ``residual``
+against ``difference``.
 
 Medians are over seeds with a run without success counted as ``inf``
 (:func:`~simpilco.experiments.statistics.quantile`).
