@@ -60,13 +60,18 @@ def residual_run(path: Path, reporter: Reporter) -> Iterator[LearningContext]:
 
 
 def iterations(ctx: LearningContext, indices: list[int]) -> Iterator[Iteration]:
-    """Each iteration ``i`` of ``indices``, rebuilt when the caller asks for it."""
+    """Each iteration ``i`` of ``indices``, rebuilt when the caller asks for it; ``i`` may be
+    the run's next rollout, one the run has not made yet."""
     learner = strategy("residual")
     first = learner.first_policy(ctx)  # read back from reference.npz: no search
     records = read_rollouts(ctx.run.path)
     for index in indices:
-        if not 0 < index < len(records) or records[index].kind != "policy":
-            raise SystemExit(f"rollout {index} of the run was not made by an optimised policy")
+        made = index < len(records) and records[index].kind == "policy"
+        if not 0 < index <= len(records) or not (made or index == len(records)):
+            raise SystemExit(
+                f"rollout {index} of the run was neither made by an optimised policy "
+                "nor is it the run's next one"
+            )
         before = records[:index]
         clock = time.perf_counter()
         learned, inputs, targets = model_of(learner, ctx, first, before)

@@ -90,7 +90,7 @@ def _candidates(ctx, it: Iteration) -> tuple[list[str], np.ndarray]:
     return names, np.asarray(improvement.arrays["candidate_params"])
 
 
-def _real(ctx, act, flat, rollouts: int) -> tuple[float, float]:
+def real_success(ctx, act, flat, rollouts: int) -> tuple[float, float]:
     """Share of real rollouts of the flat policy that succeed, as the learning loop judges a
     rollout, and their mean realised cost; ``act`` is the jitted policy."""
     system, params = ctx.system, ctx.params_from_vector(flat)
@@ -143,7 +143,7 @@ def _entry(ctx, it: Iteration, names: list[str], flats: np.ndarray, rollouts: in
         ),
     }
     act = jax.jit(ctx.policy.__call__)  # compiled once for every candidate
-    real = [_real(ctx, act, flat, rollouts) for flat in flats]
+    real = [real_success(ctx, act, flat, rollouts) for flat in flats]
     success = np.array([r[0] for r in real])
     picks = {rule: int(np.argmin(values)) for rule, values in scores.items()}
     picks["best"] = int(np.argmax(success))

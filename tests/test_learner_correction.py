@@ -276,6 +276,27 @@ def test_the_candidates_of_the_sampled_choice_are_saved_and_scored_again(tiny_ru
     assert entry["rules"]["best"]["real_success"] == best
 
 
+def test_the_replans_search_repeated_from_its_files_finds_what_the_run_found(tiny_run):
+    """perf/replan_objective.py with the learner's own objective repeats the iteration's
+    CMA-ES search (the cost the run recorded); on the model with the GP mean it scores from
+    the sampled choice's starts; the run's next, not yet made, rollout can be rebuilt too."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "perf"))
+    from replan_objective import replan_objectives
+
+    result, lines = tiny_run
+    own, with_mean = replan_objectives(
+        Path(result.run_dir), 1, [("corrected", 16, 0), ("gp-mean", 4, 0)], real_rollouts=2
+    )
+    assert own["cost"] == pytest.approx(lines[1]["replan"]["cma_cost"], rel=1e-9)
+    for entry in (own, with_mean):
+        share = entry["model_success"] * SAMPLED_STARTS
+        assert share == pytest.approx(round(share)) and entry["real_success"] in (0.0, 0.5, 1.0)
+    (following,) = replan_objectives(Path(result.run_dir), 2, [("corrected", 4, 6)], 1)
+    assert np.isfinite(following["cost"]) and following["generations"] <= 6
+
+
 def test_residual_iteration_records_the_force(tiny_run):
     result, lines = tiny_run
     it = lines[1]
