@@ -25,6 +25,7 @@ from simpilco import __version__
 from simpilco.cli import benchmark, learn, systems
 from simpilco.cli.common import parse_overrides
 from simpilco.errors import SimpilcoError
+from simpilco.interrupts import exit_code, sigterm_interrupts
 
 __all__ = ["COMMANDS", "Command", "build_parser", "main", "parse_overrides"]
 
@@ -109,7 +110,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # argparse: --help, --version (0) or a usage error (2)
         return int(exc.code or 0)
     try:
-        return COMMANDS[args.command].run(args)
+        with sigterm_interrupts():  # SIGTERM stops a command as Ctrl-C does
+            return COMMANDS[args.command].run(args)
+    except KeyboardInterrupt as interrupt:  # a command with nothing to resume
+        print("interrupted", file=sys.stderr)
+        return exit_code(interrupt)
     except SimpilcoError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

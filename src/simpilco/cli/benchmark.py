@@ -12,6 +12,7 @@ from pathlib import Path
 from types import ModuleType
 
 from simpilco.errors import ConfigError
+from simpilco.interrupts import exit_code
 
 __all__ = [
     "configure_benchmark",
@@ -139,9 +140,9 @@ def run_benchmark(args: argparse.Namespace) -> int:
         return _write_benchmark_report(settings.out)
     try:
         outcomes = package.run_benchmark(settings)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as interrupt:
         print(f"interrupted; continue with: {settings.command()}", file=sys.stderr)
-        return 130
+        return exit_code(interrupt)
     errors = [o for o in outcomes if o.state == "error"]
     for outcome in errors:
         print(f"error in {outcome.spec.path}: {outcome.message}", file=sys.stderr)

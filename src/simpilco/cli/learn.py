@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 
 from simpilco.cli.common import add_system_args, parse_overrides
 from simpilco.cli.options import add_option_flags, given_options
+from simpilco.interrupts import exit_code
 
 if TYPE_CHECKING:
     from simpilco.learners import LearningResult
@@ -64,18 +65,20 @@ def _print_result(result: LearningResult) -> None:
     print(f"  figures: {result.run_dir / 'figures'}")
 
 
-def _interrupted(path: Path) -> int:
-    """Tell where the recorded rollouts are and how to continue; exit code 130."""
+def _interrupted(path: Path, interrupt: KeyboardInterrupt) -> int:
+    """Tell where the recorded rollouts are and how to continue; exit code 130 (Ctrl-C) or 143
+    (SIGTERM)."""
     print(
         f"interrupted: every real rollout recorded so far is in {path}; "
         f"continue with `simpilco resume {path}`",
         file=sys.stderr,
     )
-    return 130
+    return exit_code(interrupt)
 
 
 def run_learn(args: argparse.Namespace) -> int:
-    """Learn into a new run directory; 130 with the way to resume if interrupted."""
+    """Learn into a new run directory; 130 (143 on SIGTERM) with the way to resume if
+    interrupted."""
     import time
 
     from simpilco.learners import learn
@@ -97,8 +100,8 @@ def run_learn(args: argparse.Namespace) -> int:
             system_overrides=parse_overrides(args.overrides),
             **given_options(args, option_specs()),
         )
-    except KeyboardInterrupt:
-        return _interrupted(out)
+    except KeyboardInterrupt as interrupt:
+        return _interrupted(out, interrupt)
     _print_result(result)
     return 0
 
@@ -119,8 +122,8 @@ def run_resume(args: argparse.Namespace) -> int:
     changes = {} if args.max_rollouts is None else {"max_rollouts": args.max_rollouts}
     try:
         result = resume(args.run, quiet=args.quiet, **changes)
-    except KeyboardInterrupt:
-        return _interrupted(args.run)
+    except KeyboardInterrupt as interrupt:
+        return _interrupted(args.run, interrupt)
     _print_result(result)
     return 0
 

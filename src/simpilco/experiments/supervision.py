@@ -3,7 +3,10 @@
 JAX is not fork-safe, so workers are started with the ``spawn`` method. A
 worker whose run shows no progress for :data:`STALL_SECONDS` is killed; a
 killed or crashed worker breaks its pool, whose runs start again in a new
-one and resume from their run directories.
+one and resume from their run directories. A SIGTERM to the supervising
+process (:mod:`simpilco.interrupts`) is passed on to the workers, which stop
+as on Ctrl-C; a worker whose supervisor was killed outright stops by itself.
+None goes on writing its run without the command that started it.
 """
 
 from __future__ import annotations
@@ -20,14 +23,44 @@ from simpilco.experiments.progress import Progress
 from simpilco.experiments.settings import RunSpec
 from simpilco.experiments.status import load_status
 from simpilco.experiments.worker import RunOutcome, execute
+from simpilco.interrupts import Terminated, orphaned, stop_with_parent
 
-__all__ = ["POOL_RETRIES", "STALL_SECONDS", "kill_stalled", "run_in_pools", "stalled_runs"]
+__all__ = [
+    "POOL_RETRIES",
+    "STALL_SECONDS",
+    "kill_stalled",
+    "run_in_pools",
+    "stalled_runs",
+    "terminate_workers",
+]
 
 STALL_SECONDS = 1200.0
 """A worker whose run shows no progress event for this long is killed (its run
 resumes in a new pool). Longer than any stage without events measured so far
 (a cart-pole GP training, a few minutes); a worker once hung for 13 minutes
 inside XLA with every thread waiting on a futex."""
+
+
+def _running_now(running: Iterable[RunSpec], session: float) -> Iterable[tuple[RunSpec, dict]]:
+    """``(run, its status)`` of every run whose status says a worker of this session (started
+    at ``session``) runs it; a record of an earlier session names a worker that is gone."""
+    for spec in running:
+        status = load_status(spec)
+        if status.get("state") == "running" and status.get("session_started", 0) >= session:
+            yield spec, status
+
+
+def _signal_worker(status: dict, sig: signal.Signals) -> int | None:
+    """Send ``sig`` to the worker process a run's status names; its pid, or ``None`` when the
+    status names no other live process."""
+    pid = status.get("pid")
+    if not isinstance(pid, int) or pid == os.getpid():
+        return None
+    try:
+        os.kill(pid, sig)
+    except ProcessLookupError:
+        return None
+    return pid
 
 
 def stalled_runs(
@@ -37,10 +70,7 @@ def stalled_runs(
     (started at ``session``) whose heartbeat is older than ``stall_seconds``."""
     now = time.time()
     late = []
-    for spec in running:
-        status = load_status(spec)
-        if status.get("state") != "running" or status.get("session_started", 0) < session:
-            continue
+    for spec, status in _running_now(running, session):
         silent = now - status.get("heartbeat", now)
         if silent > stall_seconds:
             late.append((spec, status, silent))
@@ -54,12 +84,8 @@ def kill_stalled(
     Killing breaks the pool, whose runs then resume from disk (:func:`run_in_pools`)."""
     killed = []
     for spec, status, silent in stalled_runs(running, session, stall_seconds):
-        pid = status.get("pid")
-        if not isinstance(pid, int) or pid == os.getpid():
-            continue
-        try:
-            os.kill(pid, signal.SIGKILL)
-        except ProcessLookupError:
+        pid = _signal_worker(status, signal.SIGKILL)
+        if pid is None:
             continue
         echo(
             f"{spec.label}: no progress for {silent:.0f} s (limit {stall_seconds:.0f} s); "
@@ -67,6 +93,27 @@ def kill_stalled(
         )
         killed.append(spec)
     return killed
+
+
+def terminate_workers(running: Iterable[RunSpec], session: float) -> list[int]:
+    """SIGTERM the worker of every run of this session that still runs; returns their pids.
+    A pool's worker raises :class:`~simpilco.interrupts.Terminated` on it: its run records
+    ``interrupted`` and resumes later from its run directory."""
+    sent = (_signal_worker(status, signal.SIGTERM) for _, status in _running_now(running, session))
+    return [pid for pid in sent if pid is not None]
+
+
+def _execute_in_worker(spec: RunSpec) -> RunOutcome:
+    """:func:`~simpilco.experiments.worker.execute` in a pool's worker. Once the worker's parent
+    is gone it exits: before a run (the pool may have queued one for it) and after one (the
+    run has recorded its state; nobody is left to take the outcome)."""
+    if orphaned():
+        os._exit(1)
+    try:
+        return execute(spec)
+    finally:
+        if orphaned():
+            os._exit(1)
 
 
 POOL_RETRIES = 2
@@ -105,8 +152,10 @@ def run_in_pools(
     queue = list(todo)
     while queue:
         broken = []
-        with cf.ProcessPoolExecutor(min(workers, len(queue)), mp_context=context) as pool:
-            pending = {pool.submit(execute, spec): spec for spec in queue}
+        with cf.ProcessPoolExecutor(
+            min(workers, len(queue)), mp_context=context, initializer=stop_with_parent
+        ) as pool:
+            pending = {pool.submit(_execute_in_worker, spec): spec for spec in queue}
             try:
                 while pending:
                     done, _ = cf.wait(pending, timeout=poll_seconds, return_when="FIRST_COMPLETED")
@@ -130,9 +179,12 @@ def run_in_pools(
                         progress.finished(outcome)
                     progress.poll(pending.values())
                     kill_stalled(pending.values(), progress.session, stall_seconds, echo)
-            except KeyboardInterrupt:
+            except KeyboardInterrupt as interrupt:
+                # Ctrl-C reached the workers too; a SIGTERM reached this process alone.
+                if isinstance(interrupt, Terminated):
+                    terminate_workers(pending.values(), progress.session)
                 pool.shutdown(wait=False, cancel_futures=True)
-                raise
+                raise  # leaving the pool's block waits for its workers to stop
         if broken:
             echo(
                 f"{progress.stamp()} a worker process died; {len(broken)} run(s) start again "
