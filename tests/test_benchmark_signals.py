@@ -26,7 +26,7 @@ def _gone(pid: int) -> bool:
 
 @pytest.mark.parametrize(
     "sig", [pytest.param("SIGTERM", marks=pytest.mark.slow), "SIGKILL"]
-)  # SIGTERM: about 45 s, the worker finishes compiling before it sees the interrupt
+)  # SIGTERM: about 45 s here, the command waiting for its worker to stop
 def test_a_benchmark_stopped_by_a_signal_leaves_no_worker_writing_its_run(tmp_path, sig):
     """``kill`` (SIGTERM) to ``simpilco benchmark`` used to end it alone, its worker process
     going on writing the run without it. Now the worker stops too, its run records
