@@ -66,8 +66,8 @@ def iterations(ctx: LearningContext, indices: list[int]) -> Iterator[Iteration]:
     first = learner.first_policy(ctx)  # read back from reference.npz: no search
     records = read_rollouts(ctx.run.path)
     for index in indices:
-        made = index < len(records) and records[index].kind == "policy"
-        if not 0 < index <= len(records) or not (made or index == len(records)):
+        made = 0 < index < len(records) and records[index].kind == "policy"
+        if not (made or 0 < index == len(records)):
             raise SystemExit(
                 f"rollout {index} of the run was neither made by an optimised policy "
                 "nor is it the run's next one"

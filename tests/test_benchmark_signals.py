@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -14,8 +17,6 @@ from simpilco.experiments import status as status_module
 
 def _gone(pid: int) -> bool:
     """Whether process ``pid`` has ended (a zombie nobody reaps has ended too)."""
-    import os
-
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -33,10 +34,6 @@ def test_a_benchmark_stopped_by_a_signal_leaves_no_worker_writing_its_run(tmp_pa
     ``interrupted`` (it resumes later), and the command exits 143 with the way to continue.
     Killed outright (SIGKILL), the command cannot stop it: the worker stops by itself, and
     does not start the run its pool had queued for it."""
-    import os
-    import signal
-    import time
-
     out = tmp_path / "b"  # three runs on two workers: one waits in the pool's queue
     specs = BenchmarkSettings.resolve("quick", learners="pilco", seeds=3, out=out).runs()
     spec = specs[0]

@@ -95,12 +95,12 @@ def kill_stalled(
     return killed
 
 
-def terminate_workers(running: Iterable[RunSpec], session: float) -> list[int]:
-    """SIGTERM the worker of every run of this session that still runs; returns their pids.
-    A pool's worker raises :class:`~simpilco.interrupts.Terminated` on it: its run records
-    ``interrupted`` and resumes later from its run directory."""
-    sent = (_signal_worker(status, signal.SIGTERM) for _, status in _running_now(running, session))
-    return [pid for pid in sent if pid is not None]
+def terminate_workers(running: Iterable[RunSpec], session: float) -> None:
+    """SIGTERM the worker of every run of this session that still runs. A pool's worker raises
+    :class:`~simpilco.interrupts.Terminated` on it: its run records ``interrupted`` and
+    resumes later from its run directory."""
+    for _, status in _running_now(running, session):
+        _signal_worker(status, signal.SIGTERM)
 
 
 def _execute_in_worker(spec: RunSpec) -> RunOutcome:
