@@ -454,6 +454,20 @@ def test_a_failing_run_is_reported_and_the_suite_goes_on(tmp_path, monkeypatch, 
 # ---- the report ---------------------------------------------------------------------------
 
 
+@pytest.mark.parametrize("notes", ["- by hand", "## Notes\n\n- by hand", "## Caveats\n- by hand"])
+def test_the_notes_close_the_report_under_one_heading(tmp_path, notes):
+    out = tmp_path / "bench"
+    k50 = "cartpole-band/k50"
+    fake_run(run_path(out, "pilco", k50, 0), "pilco", k50, 0, to_success=5, rollouts=5,
+             max_rollouts=25)  # fmt: skip
+    (out / "notes.md").write_text(notes + "\n")
+    write_report(out)
+    report = (out / "report.md").read_text()
+    closing = report[report.rindex("\n## ") + 1 :].strip()
+    assert closing == (notes if notes.startswith("## ") else "## Notes\n\n" + notes)
+    assert report.count("## Notes") == int("Caveats" not in notes)
+
+
 def test_report_of_learners_without_targets_says_so_instead_of_an_empty_table(tmp_path):
     out = tmp_path / "bench"
     k50 = "cartpole-band/k50"

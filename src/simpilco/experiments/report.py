@@ -109,7 +109,14 @@ def write_report(out: str | Path, targets: Sequence[Target] = TARGETS) -> list[P
             lines += ["Runs without success:", "", *unsuccessful, ""]
     notes = out / "notes.md"
     if notes.is_file():
-        lines += ["## Notes", "", notes.read_text().strip(), ""]
+        lines += [*notes_section(notes.read_text()), ""]
     report = out / "report.md"
     report.write_text("\n".join(lines))
     return [report, *written]
+
+
+def notes_section(text: str) -> list[str]:
+    """The report's closing section: ``notes.md`` as written, under a ``## Notes`` heading
+    unless it opens with a section heading of its own."""
+    text = text.strip()
+    return [text] if text.startswith("## ") else ["## Notes", "", text]
