@@ -34,7 +34,7 @@ from simpilco.learners.cma_start import cma_search
 from simpilco.learners.initial_policy import sampled_costs
 from simpilco.learners.progress import Reporter
 from simpilco.learners.refinement import CONTINUATION_SCALES, refine_by_continuation
-from simpilco.learners.replan import SAMPLED_STARTS, continuation_iterations
+from simpilco.learners.replan import SAMPLED_STARTS, continuation_iterations, replan_generations
 from simpilco.learners.residual import with_gp_mean
 
 
@@ -56,9 +56,11 @@ def budgets(path: Path, indices: list[int], variants: list[str]) -> list[dict]:
 def _iteration_budgets(ctx, it: Iteration, variants: list[str]) -> dict:
     """The entry of one rebuilt iteration ``it``."""
     options, learned, gp, index = ctx.config.options, it.learned, it.gp, it.index
-    budget = options.replan_generations or options.cma.generations
     found = cma_search(
-        ctx, dataclasses.replace(options.cma, generations=budget), learned.system, index
+        ctx,
+        dataclasses.replace(options.cma, generations=replan_generations(options)),
+        learned.system,
+        index,
     )
     starts = ctx.system.sample_initial_states(
         np.random.default_rng(ctx.seed(index, "sampled")), SAMPLED_STARTS

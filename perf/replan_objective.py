@@ -47,7 +47,7 @@ from simpilco.learners.anchored_search import anchored_cma
 from simpilco.learners.correction import CorrectedSystem
 from simpilco.learners.initial_policy import rollouts_succeed, sampled_costs
 from simpilco.learners.progress import Reporter
-from simpilco.learners.replan import SAMPLED_STARTS
+from simpilco.learners.replan import SAMPLED_STARTS, replan_generations
 from simpilco.learners.residual import with_gp_mean
 
 OBJECTIVES = ("corrected", "gp-mean")
@@ -100,7 +100,7 @@ def replan_objectives(
         )
         scoring = with_mean.simplified_step
         act = jax.jit(ctx.policy.__call__)
-        own = options.replan_generations or options.cma.generations
+        own = replan_generations(options)
         for objective, n_starts, generations in variants:
             clock = time.perf_counter()
             found = anchored_cma(

@@ -47,6 +47,7 @@ __all__ = [
     "Replanned",
     "continuation_iterations",
     "replan",
+    "replan_generations",
 ]
 
 SAMPLED_STARTS = 100
@@ -81,6 +82,12 @@ def continuation_iterations(options) -> int:
     return max(options.cma.refine_iterations // 2, 1)
 
 
+def replan_generations(options) -> int:
+    """Most CMA-ES generations of a replanned search: ``replan_generations``, or the first
+    search's ``cma.generations`` when it is 0."""
+    return options.replan_generations or options.cma.generations
+
+
 def replan(ctx: LearningContext, learned, dynamics, warm: SearchResult, index: int) -> Replanned:
     """CMA-ES on the corrected model, refined, then L-BFGS; the better of it and ``warm``.
 
@@ -90,8 +97,7 @@ def replan(ctx: LearningContext, learned, dynamics, warm: SearchResult, index: i
     """
     options = ctx.config.options
     ctx.reporter.update(_CMA)
-    budget = options.replan_generations or options.cma.generations
-    cma = dataclasses.replace(options.cma, generations=budget)
+    cma = dataclasses.replace(options.cma, generations=replan_generations(options))
     found = cma_search(ctx, cma, learned.system, index)
     record = {
         "cma_cost": found.cost,
