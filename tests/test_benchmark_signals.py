@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -25,21 +26,68 @@ def _gone(pid: int) -> bool:
     return stat.exists() and stat.read_text().rsplit(")", 1)[1].split()[0] == "Z"
 
 
+_WORKER_SIGNALS = """
+import os, signal, sys, time
+from simpilco import interrupts
+
+interrupts.stop_with_parent()
+os.kill(os.getpid(), signal.SIGINT)  # ignored: Ctrl-C is the supervisor's to handle
+time.sleep(0.2)
+
+
+class Collected:
+    def __del__(self):  # Python drops an exception raised here ("Exception ignored in")
+        os.kill(os.getpid(), signal.SIGTERM)
+        for _ in range(10**5):
+            pass
+
+
+with interrupts.worker_task():
+    Collected()  # collected at once
+    try:
+        interrupts.raise_if_stopping()
+    except interrupts.Terminated:
+        print("raised again", flush=True)
+    os.kill(os.getpid(), signal.SIGTERM)  # a second SIGTERM while the run records its state
+    time.sleep(0.2)
+    print("recorded", flush=True)
+os.kill(os.getpid(), signal.SIGTERM)  # between tasks: the worker ends
+time.sleep(5)
+print("still alive")
+"""
+
+
+def test_a_workers_sigterm_survives_a_dropped_exception_and_sigint_is_ignored():
+    """A pool worker ignores SIGINT; inside a task a SIGTERM whose exception Python dropped
+    (raised in ``__del__``, as in JAX's garbage-collection callback) is raised again at the
+    run's next progress event, a second SIGTERM does not interrupt the recording of the run's
+    state, and between tasks a SIGTERM ends the worker with 143."""
+    proc = subprocess.run(
+        [sys.executable, "-c", _WORKER_SIGNALS], capture_output=True, text=True, timeout=60
+    )
+    assert proc.stdout.split() == ["raised", "again", "recorded"], proc.stderr
+    assert proc.returncode == 128 + signal.SIGTERM, proc.stderr
+
+
 @pytest.mark.parametrize(
-    "sig", [pytest.param("SIGTERM", marks=pytest.mark.slow), "SIGKILL"]
-)  # SIGTERM: about 45 s here, the command waiting for its worker to stop
+    "sig", [pytest.param("SIGTERM", marks=pytest.mark.slow), "SIGINT", "SIGKILL"]
+)  # SIGTERM, SIGINT: 30-50 s here, the command waiting for its workers to stop
 def test_a_benchmark_stopped_by_a_signal_leaves_no_worker_writing_its_run(tmp_path, sig):
     """``kill`` (SIGTERM) to ``simpilco benchmark`` used to end it alone, its worker process
-    going on writing the run without it. Now the worker stops too, its run records
-    ``interrupted`` (it resumes later), and the command exits 143 with the way to continue.
-    Killed outright (SIGKILL), the command cannot stop it: the worker stops by itself, and
-    does not start the run its pool had queued for it."""
+    going on writing the run without it. A Ctrl-C at the terminal (SIGINT to the whole process
+    group) used to stop the running runs while a worker started the run its pool had queued,
+    and the command waited for that run. Now the workers stop, their runs record
+    ``interrupted`` (they resume later), none starts a queued run, and the command exits 143
+    (130) with the way to continue. Killed outright (SIGKILL), the command cannot stop them:
+    the workers stop by themselves, and do not start the run their pool had queued."""
     out = tmp_path / "b"  # three runs on two workers: one waits in the pool's queue
     specs = BenchmarkSettings.resolve("quick", learners="pilco", seeds=3, out=out).runs()
     spec = specs[0]
     cmd = [sys.executable, "-m", "simpilco.cli", "benchmark", "--quick", "--learners", "pilco",
            "--seeds", "3", "--workers", "2", "--out", str(out)]  # fmt: skip
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
     worker, deadline = None, time.monotonic() + 180
     try:
         while worker is None and time.monotonic() < deadline and proc.poll() is None:
@@ -47,25 +95,28 @@ def test_a_benchmark_stopped_by_a_signal_leaves_no_worker_writing_its_run(tmp_pa
             worker = status.get("pid") if status.get("state") == "running" else None
             time.sleep(0.2)
         assert worker is not None and worker != proc.pid, "the run never started in a worker"
-        proc.send_signal(getattr(signal, sig))
-        # The worker holds the command's stderr open too: this waits for both to end.
+        if sig == "SIGINT":  # the terminal's Ctrl-C: every process of the group
+            os.killpg(proc.pid, signal.SIGINT)
+        else:
+            proc.send_signal(getattr(signal, sig))
+        # The workers hold the command's stderr open too: this waits for all to end.
         _, err = proc.communicate(timeout=120)
-        if sig == "SIGTERM":
-            assert proc.returncode == 143, err
+        if sig == "SIGKILL":
+            assert proc.returncode == -signal.SIGKILL
+        else:
+            assert proc.returncode == 128 + getattr(signal, sig), err
             assert "interrupted; continue with: simpilco benchmark" in err
             assert "Traceback" not in err
-        else:
-            assert proc.returncode == -signal.SIGKILL
         deadline = time.monotonic() + 60
         while not _gone(worker) and time.monotonic() < deadline:
             time.sleep(0.2)
         assert _gone(worker), "the worker went on without the command"
-        assert status_module.load_status(spec)["state"] == "interrupted"
         time.sleep(3.0)  # long enough for a worker to start the queued run
-        for other in specs:
-            status = status_module.load_status(other)
-            assert status.get("state") != "running" or _gone(status["pid"]), other.label
+        states = [status_module.load_status(s).get("state") for s in specs]
+        # the second run may not have started yet; the third waited in the pool's queue
+        assert states[0] == "interrupted" and states[1] in (None, "interrupted"), states
+        assert states[2] is None, "a worker started the queued run"
     finally:  # a failing check leaves no process behind
-        proc.kill()
-        if worker is not None and not _gone(worker):
-            os.kill(worker, signal.SIGKILL)
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()

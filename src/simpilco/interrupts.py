@@ -6,10 +6,19 @@ went on writing run directories that a second ``simpilco benchmark`` of the
 same ``--out`` would then write too. Under :func:`sigterm_interrupts` a SIGTERM
 raises :class:`Terminated`, a :class:`KeyboardInterrupt`, so every path that
 handles Ctrl-C (record the run's state, stop the workers, print how to
-continue) handles it too; the exit code tells the two apart (130, 143). A
-pool's worker process (:func:`stop_with_parent`) also stops by itself once the
-process that started it is gone, however it ended: SIGKILL and the kernel's
-out-of-memory killer give it no chance to stop its workers.
+continue) handles it too; the exit code tells the two apart (130, 143).
+
+A pool's worker process (:func:`stop_with_parent`) is stopped by its
+supervisor alone, with SIGTERM: it ignores SIGINT, so a Ctrl-C at the terminal,
+which reaches every process of the terminal's group, cannot end one of its runs
+while the pool hands it the next. Inside a task (:func:`worker_task`) the first
+SIGTERM raises :class:`Terminated`; Python drops an exception raised in some
+callbacks (a garbage-collection callback, ``__del__``), so the signal is also
+remembered and :func:`raise_if_stopping`, called at the run's progress events,
+raises it again. Between tasks a SIGTERM ends the worker at once. The worker
+also stops by itself once the process that started it is gone, however it
+ended: SIGKILL and the kernel's out-of-memory killer give it no chance to stop
+its workers.
 """
 
 from __future__ import annotations
@@ -21,10 +30,24 @@ import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-__all__ = ["Terminated", "exit_code", "orphaned", "sigterm_interrupts", "stop_with_parent"]
+__all__ = [
+    "Terminated",
+    "exit_code",
+    "orphaned",
+    "raise_if_stopping",
+    "sigterm_interrupts",
+    "stop_with_parent",
+    "worker_task",
+]
 
 _parent: int | None = None
 """The pid of the process that started this one, once :func:`stop_with_parent` has run."""
+
+_in_task = False
+"""Whether a worker process runs a task now (:func:`worker_task`)."""
+
+_stopping = False
+"""Whether a worker process has received SIGTERM."""
 
 
 class Terminated(KeyboardInterrupt):
@@ -36,12 +59,24 @@ def _terminated(signum, frame) -> None:
     raise Terminated()
 
 
+def _worker_terminated(signum, frame) -> None:
+    """A worker's SIGTERM: ends the process between tasks; within one, raises
+    :class:`Terminated` the first time and is remembered for :func:`raise_if_stopping`."""
+    global _stopping
+    if not _in_task:
+        os._exit(128 + signum)
+    first, _stopping = not _stopping, True
+    if first:
+        raise Terminated()
+
+
 def stop_with_parent(poll_seconds: float = 1.0) -> None:
-    """A worker process's initialiser: from now on a SIGTERM raises :class:`Terminated` in its
-    main thread, and a daemon thread sends it SIGTERM once its parent process is gone (the
-    parent's pid, checked every ``poll_seconds``, is no longer its parent)."""
+    """A worker process's initialiser: from now on SIGINT is ignored, a SIGTERM stops it
+    (:func:`_worker_terminated`), and a daemon thread sends it SIGTERM once its parent process
+    is gone (the parent's pid, checked every ``poll_seconds``, is no longer its parent)."""
     global _parent
-    signal.signal(signal.SIGTERM, _terminated)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _worker_terminated)
     _parent = os.getppid()
 
     def watch() -> None:
@@ -55,6 +90,25 @@ def stop_with_parent(poll_seconds: float = 1.0) -> None:
 def orphaned() -> bool:
     """Whether :func:`stop_with_parent` ran in this process and its parent has gone since."""
     return _parent is not None and os.getppid() != _parent
+
+
+@contextmanager
+def worker_task() -> Iterator[None]:
+    """Within the block the worker runs a task: a SIGTERM raises :class:`Terminated` instead
+    of ending the process."""
+    global _in_task
+    _in_task = True
+    try:
+        yield
+    finally:
+        _in_task = False
+
+
+def raise_if_stopping() -> None:
+    """Raise :class:`Terminated` if this worker has received SIGTERM: the handler's own
+    exception may have been dropped where it landed."""
+    if _stopping:
+        raise Terminated()
 
 
 @contextmanager

@@ -3,10 +3,12 @@
 JAX is not fork-safe, so workers are started with the ``spawn`` method. A
 worker whose run shows no progress for :data:`STALL_SECONDS` is killed; a
 killed or crashed worker breaks its pool, whose runs start again in a new
-one and resume from their run directories. A SIGTERM to the supervising
-process (:mod:`simpilco.interrupts`) is passed on to the workers, which stop
-as on Ctrl-C; a worker whose supervisor was killed outright stops by itself.
-None goes on writing its run without the command that started it.
+one and resume from their run directories. On Ctrl-C or a SIGTERM to the
+supervising process (:mod:`simpilco.interrupts`) the supervisor stops every
+worker with SIGTERM: a worker's run records ``interrupted`` and the worker
+exits, taking no run its pool had queued for it. A worker whose supervisor was
+killed outright stops by itself. None goes on writing its run without the
+command that started it.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import concurrent.futures as cf
 import multiprocessing
 import os
 import signal
+import sys
 import time
 from collections.abc import Callable, Iterable
 from concurrent.futures.process import BrokenProcessPool
@@ -23,7 +26,7 @@ from simpilco.experiments.progress import Progress
 from simpilco.experiments.settings import RunSpec
 from simpilco.experiments.status import load_status
 from simpilco.experiments.worker import RunOutcome, execute
-from simpilco.interrupts import Terminated, orphaned, stop_with_parent
+from simpilco.interrupts import exit_code, orphaned, stop_with_parent, worker_task
 
 __all__ = [
     "POOL_RETRIES",
@@ -31,7 +34,6 @@ __all__ = [
     "kill_stalled",
     "run_in_pools",
     "stalled_runs",
-    "terminate_workers",
 ]
 
 STALL_SECONDS = 1200.0
@@ -95,25 +97,31 @@ def kill_stalled(
     return killed
 
 
-def terminate_workers(running: Iterable[RunSpec], session: float) -> None:
-    """SIGTERM the worker of every run of this session that still runs. A pool's worker raises
-    :class:`~simpilco.interrupts.Terminated` on it: its run records ``interrupted`` and
-    resumes later from its run directory."""
-    for _, status in _running_now(running, session):
-        _signal_worker(status, signal.SIGTERM)
-
-
 def _execute_in_worker(spec: RunSpec) -> RunOutcome:
     """:func:`~simpilco.experiments.worker.execute` in a pool's worker. Once the worker's parent
     is gone it exits: before a run (the pool may have queued one for it) and after one (the
-    run has recorded its state; nobody is left to take the outcome)."""
+    run has recorded its state; nobody is left to take the outcome). A run stopped by a signal
+    has recorded ``interrupted``; the worker exits rather than take the pool's next run."""
     if orphaned():
         os._exit(1)
     try:
-        return execute(spec)
+        with worker_task():
+            return execute(spec)
+    except KeyboardInterrupt as interrupt:
+        sys.stderr.flush()
+        os._exit(exit_code(interrupt))
     finally:
         if orphaned():
             os._exit(1)
+
+
+def _stop_workers(pool: cf.ProcessPoolExecutor) -> None:
+    """Withdraw the pool's queued runs and SIGTERM its workers (this process's only
+    ``multiprocessing`` children): each running run records ``interrupted``, and every worker
+    exits (:mod:`simpilco.interrupts`)."""
+    pool.shutdown(wait=False, cancel_futures=True)
+    for child in multiprocessing.active_children():
+        child.terminate()
 
 
 POOL_RETRIES = 2
@@ -179,11 +187,8 @@ def run_in_pools(
                         progress.finished(outcome)
                     progress.poll(pending.values())
                     kill_stalled(pending.values(), progress.session, stall_seconds, echo)
-            except KeyboardInterrupt as interrupt:
-                # Ctrl-C reached the workers too; a SIGTERM reached this process alone.
-                if isinstance(interrupt, Terminated):
-                    terminate_workers(pending.values(), progress.session)
-                pool.shutdown(wait=False, cancel_futures=True)
+            except KeyboardInterrupt:  # workers ignore Ctrl-C: only this process stops them
+                _stop_workers(pool)
                 raise  # leaving the pool's block waits for its workers to stop
         if broken:
             echo(

@@ -6,7 +6,9 @@ its rollout budget spent, or its wall-clock budget spent) is skipped. The
 wall-clock budget is checked between iterations (the loop's
 ``should_stop`` hook) and counts the seconds of every session of the run;
 the learner's progress events refresh the run's heartbeat for the watchdog
-(:mod:`simpilco.experiments.supervision`).
+(:mod:`simpilco.experiments.supervision`) and raise a pool worker's SIGTERM
+again should its first exception have been dropped
+(:func:`simpilco.interrupts.raise_if_stopping`).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from pathlib import Path
 from simpilco.errors import ConfigError
 from simpilco.experiments.settings import RunSpec
 from simpilco.experiments.status import load_status, run_complete, run_state, write_json
+from simpilco.interrupts import raise_if_stopping
 from simpilco.learners.api import learn, resume
 from simpilco.learners.config import option_specs
 from simpilco.runs import RunDirectoryError, RunRecord, RunSummary, read_run
@@ -128,12 +131,14 @@ def execute(spec: RunSpec) -> RunOutcome:
         return spent + time.perf_counter() - started
 
     def should_stop() -> bool:
+        raise_if_stopping()
         record("running")  # keeps the seconds spent on disk should this process be killed
         return elapsed() >= spec.wall_budget
 
     last_beat = [time.time()]
 
     def heartbeat() -> None:  # the watchdog's sign of progress, at most every few seconds
+        raise_if_stopping()
         if time.time() - last_beat[0] >= HEARTBEAT_SECONDS:
             record("running")
 
