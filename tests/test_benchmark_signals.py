@@ -43,11 +43,12 @@ class Collected:
 
 
 with interrupts.worker_task():
-    Collected()  # collected at once
+    Collected()  # collected at once: the SIGTERM lands in __del__
     try:
         interrupts.raise_if_stopping()
     except interrupts.Terminated:
         print("raised again", flush=True)
+    time.sleep(0.2)  # its second delivery finds it raised
     os.kill(os.getpid(), signal.SIGTERM)  # a second SIGTERM while the run records its state
     time.sleep(0.2)
     print("recorded", flush=True)
@@ -57,15 +58,68 @@ print("still alive")
 """
 
 
+_COMMAND_SIGNALS = """
+import os, signal, time
+from simpilco import interrupts
+
+
+class Collected:
+    def __del__(self):  # Python drops an exception raised here ("Exception ignored in")
+        os.kill(os.getpid(), signal.SIGINT)
+        for _ in range(10**5):
+            pass
+
+
+with interrupts.interrupt_signals():
+    try:
+        Collected()  # collected at once: the Ctrl-C lands in __del__ and is sent again
+        time.sleep(5)
+    except KeyboardInterrupt:
+        print("sent again", flush=True)
+with interrupts.interrupt_signals():
+    Collected()
+    try:
+        interrupts.raise_if_stopping()
+    except interrupts.Terminated:
+        print("SIGTERM?", flush=True)
+    except KeyboardInterrupt:
+        print("raised again", flush=True)
+interrupts.raise_if_stopping()  # forgotten once the block has ended
+print("forgotten", flush=True)
+signal.signal(signal.SIGINT, signal.SIG_IGN)  # a background job's Ctrl-C stays ignored
+with interrupts.interrupt_signals():
+    os.kill(os.getpid(), signal.SIGINT)
+    time.sleep(0.2)
+    print("ignored", flush=True)
+"""
+
+
+def test_a_commands_ctrl_c_is_not_lost_where_python_drops_exceptions():
+    """A command's Ctrl-C that lands in ``__del__`` (or a garbage-collection callback such as
+    JAX's), where Python would print "Exception ignored" and drop it, is sent again a moment
+    later, and raised where the command polls should that come first; it is forgotten when
+    the command ends, and a process that ignores SIGINT (a background job) goes on ignoring
+    it."""
+    proc = subprocess.run(
+        [sys.executable, "-c", _COMMAND_SIGNALS], capture_output=True, text=True, timeout=60
+    )
+    assert proc.stdout.splitlines() == ["sent again", "raised again", "forgotten", "ignored"], (
+        proc.stderr
+    )
+    assert "Exception ignored" not in proc.stderr
+    assert proc.returncode == 0, proc.stderr
+
+
 def test_a_workers_sigterm_survives_a_dropped_exception_and_sigint_is_ignored():
-    """A pool worker ignores SIGINT; inside a task a SIGTERM whose exception Python dropped
-    (raised in ``__del__``, as in JAX's garbage-collection callback) is raised again at the
-    run's next progress event, a second SIGTERM does not interrupt the recording of the run's
-    state, and between tasks a SIGTERM ends the worker with 143."""
+    """A pool worker ignores SIGINT; inside a task a SIGTERM that lands in ``__del__`` is
+    raised at the run's next progress event (once: its second delivery, and the pool's
+    SIGTERM while the run records its state, raise nothing), and between tasks a SIGTERM
+    ends the worker with 143."""
     proc = subprocess.run(
         [sys.executable, "-c", _WORKER_SIGNALS], capture_output=True, text=True, timeout=60
     )
     assert proc.stdout.split() == ["raised", "again", "recorded"], proc.stderr
+    assert "Exception ignored" not in proc.stderr
     assert proc.returncode == 128 + signal.SIGTERM, proc.stderr
 
 

@@ -25,7 +25,7 @@ from simpilco import __version__
 from simpilco.cli import benchmark, learn, systems
 from simpilco.cli.common import parse_overrides
 from simpilco.errors import SimpilcoError
-from simpilco.interrupts import exit_code, sigterm_interrupts
+from simpilco.interrupts import exit_code, interrupt_signals
 
 __all__ = ["COMMANDS", "Command", "build_parser", "main", "parse_overrides"]
 
@@ -110,7 +110,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # argparse: --help, --version (0) or a usage error (2)
         return int(exc.code or 0)
     try:
-        with sigterm_interrupts():  # SIGTERM stops a command as Ctrl-C does
+        with interrupt_signals():  # SIGTERM stops a command as Ctrl-C does; neither is lost
             return COMMANDS[args.command].run(args)
     except KeyboardInterrupt as interrupt:  # a command with nothing to resume
         print("interrupted", file=sys.stderr)

@@ -27,6 +27,7 @@ from simpilco.experiments.progress import Progress
 from simpilco.experiments.settings import RunSpec
 from simpilco.experiments.supervision import stalled_runs
 from simpilco.experiments.worker import RunOutcome, execute
+from simpilco.interrupts import raise_if_stopping
 
 __all__ = ["RAY_RETRIES", "check_shared_out", "connect", "run_on_ray"]
 
@@ -124,6 +125,7 @@ def run_on_ray(
     echo(f"{progress.stamp()} {len(todo)} run(s) submitted to the Ray cluster at {address}")
     try:
         while pending:
+            raise_if_stopping()  # a Ctrl-C whose exception Python dropped
             done, _ = ray.wait(list(pending), num_returns=1, timeout=poll_seconds)
             for ref in done:
                 spec = pending.pop(ref)

@@ -26,7 +26,13 @@ from simpilco.experiments.progress import Progress
 from simpilco.experiments.settings import RunSpec
 from simpilco.experiments.status import load_status
 from simpilco.experiments.worker import RunOutcome, execute
-from simpilco.interrupts import exit_code, orphaned, stop_with_parent, worker_task
+from simpilco.interrupts import (
+    exit_code,
+    orphaned,
+    raise_if_stopping,
+    stop_with_parent,
+    worker_task,
+)
 
 __all__ = [
     "POOL_RETRIES",
@@ -166,6 +172,7 @@ def run_in_pools(
             pending = {pool.submit(_execute_in_worker, spec): spec for spec in queue}
             try:
                 while pending:
+                    raise_if_stopping()  # a Ctrl-C whose exception Python dropped
                     done, _ = cf.wait(pending, timeout=poll_seconds, return_when="FIRST_COMPLETED")
                     for future in done:
                         spec = pending.pop(future)

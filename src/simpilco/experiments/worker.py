@@ -6,8 +6,8 @@ its rollout budget spent, or its wall-clock budget spent) is skipped. The
 wall-clock budget is checked between iterations (the loop's
 ``should_stop`` hook) and counts the seconds of every session of the run;
 the learner's progress events refresh the run's heartbeat for the watchdog
-(:mod:`simpilco.experiments.supervision`) and raise a pool worker's SIGTERM
-again should its first exception have been dropped
+(:mod:`simpilco.experiments.supervision`) and raise a signal to stop again
+should its first exception have been dropped
 (:func:`simpilco.interrupts.raise_if_stopping`).
 """
 
