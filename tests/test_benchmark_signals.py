@@ -26,24 +26,27 @@ def _gone(pid: int) -> bool:
     return stat.exists() and stat.read_text().rsplit(")", 1)[1].split()[0] == "Z"
 
 
-_WORKER_SIGNALS = """
-import os, signal, sys, time
+_SENDER = """
+import os, signal, time
 from simpilco import interrupts
 
+
+class Collected:  # sends a signal from __del__, where Python drops an exception raised
+    def __init__(self, signum):
+        self.signum = signum
+
+    def __del__(self):
+        os.kill(os.getpid(), self.signum)
+        for _ in range(10**5):
+            pass
+"""
+
+_WORKER_SIGNALS = """
 interrupts.stop_with_parent()
 os.kill(os.getpid(), signal.SIGINT)  # ignored: Ctrl-C is the supervisor's to handle
 time.sleep(0.2)
-
-
-class Collected:
-    def __del__(self):  # Python drops an exception raised here ("Exception ignored in")
-        os.kill(os.getpid(), signal.SIGTERM)
-        for _ in range(10**5):
-            pass
-
-
 with interrupts.worker_task():
-    Collected()  # collected at once: the SIGTERM lands in __del__
+    Collected(signal.SIGTERM)  # collected at once: the SIGTERM lands in __del__
     try:
         interrupts.raise_if_stopping()
     except interrupts.Terminated:
@@ -57,27 +60,15 @@ time.sleep(5)
 print("still alive")
 """
 
-
 _COMMAND_SIGNALS = """
-import os, signal, time
-from simpilco import interrupts
-
-
-class Collected:
-    def __del__(self):  # Python drops an exception raised here ("Exception ignored in")
-        os.kill(os.getpid(), signal.SIGINT)
-        for _ in range(10**5):
-            pass
-
-
 with interrupts.interrupt_signals():
     try:
-        Collected()  # collected at once: the Ctrl-C lands in __del__ and is sent again
+        Collected(signal.SIGINT)  # the Ctrl-C lands in __del__ and is sent again
         time.sleep(5)
     except KeyboardInterrupt:
         print("sent again", flush=True)
 with interrupts.interrupt_signals():
-    Collected()
+    Collected(signal.SIGINT)
     try:
         interrupts.raise_if_stopping()
     except interrupts.Terminated:
@@ -94,15 +85,20 @@ with interrupts.interrupt_signals():
 """
 
 
+def _run_script(body: str) -> subprocess.CompletedProcess:
+    """``body`` after :data:`_SENDER`, in a new interpreter; its output."""
+    return subprocess.run(
+        [sys.executable, "-c", _SENDER + body], capture_output=True, text=True, timeout=60
+    )
+
+
 def test_a_commands_ctrl_c_is_not_lost_where_python_drops_exceptions():
     """A command's Ctrl-C that lands in ``__del__`` (or a garbage-collection callback such as
     JAX's), where Python would print "Exception ignored" and drop it, is sent again a moment
     later, and raised where the command polls should that come first; it is forgotten when
     the command ends, and a process that ignores SIGINT (a background job) goes on ignoring
     it."""
-    proc = subprocess.run(
-        [sys.executable, "-c", _COMMAND_SIGNALS], capture_output=True, text=True, timeout=60
-    )
+    proc = _run_script(_COMMAND_SIGNALS)
     assert proc.stdout.splitlines() == ["sent again", "raised again", "forgotten", "ignored"], (
         proc.stderr
     )
@@ -115,9 +111,7 @@ def test_a_workers_sigterm_survives_a_dropped_exception_and_sigint_is_ignored():
     raised at the run's next progress event (once: its second delivery, and the pool's
     SIGTERM while the run records its state, raise nothing), and between tasks a SIGTERM
     ends the worker with 143."""
-    proc = subprocess.run(
-        [sys.executable, "-c", _WORKER_SIGNALS], capture_output=True, text=True, timeout=60
-    )
+    proc = _run_script(_WORKER_SIGNALS)
     assert proc.stdout.split() == ["raised", "again", "recorded"], proc.stderr
     assert "Exception ignored" not in proc.stderr
     assert proc.returncode == 128 + signal.SIGTERM, proc.stderr
