@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
+from ctrl_c import CLI_MAIN, CTRL_C_ON
 
 from simpilco.experiments import BenchmarkSettings
 from simpilco.experiments import status as status_module
@@ -61,7 +62,6 @@ print("still alive")
 """
 
 _COMMAND_SIGNALS = """
-signal.signal(signal.SIGINT, signal.default_int_handler)  # a terminal's, not a background job's
 with interrupts.interrupt_signals():
     try:
         Collected(signal.SIGINT)  # the Ctrl-C lands in __del__ and is sent again
@@ -86,18 +86,13 @@ with interrupts.interrupt_signals():
 """
 
 
-_AT_A_TERMINAL = (
-    "import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); "
-    "os.execv(sys.executable, [sys.executable, *sys.argv[1:]])"
-)
-"""Runs the Python command line after it with Ctrl-C on, as in a terminal: a process started
-in the background by a shell (a CI job, ``cmd &``) inherits SIGINT ignored, and keeps it."""
-
-
 def _run_script(body: str) -> subprocess.CompletedProcess:
-    """``body`` after :data:`_SENDER`, in a new interpreter; its output."""
+    """``body`` after :data:`_SENDER`, in a new interpreter with Ctrl-C on; its output."""
     return subprocess.run(
-        [sys.executable, "-c", _SENDER + body], capture_output=True, text=True, timeout=60
+        [sys.executable, "-c", CTRL_C_ON + _SENDER + body],
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
 
 
@@ -140,8 +135,8 @@ def test_a_benchmark_stopped_by_a_signal_leaves_no_worker_writing_its_run(tmp_pa
     out = tmp_path / "b"  # three runs on two workers: one waits in the pool's queue
     specs = BenchmarkSettings.resolve("quick", learners="pilco", seeds=3, out=out).runs()
     spec = specs[0]
-    cmd = [sys.executable, "-c", _AT_A_TERMINAL, "-m", "simpilco.cli", "benchmark", "--quick",
-           "--learners", "pilco", "--seeds", "3", "--workers", "2", "--out", str(out)]  # fmt: skip
+    cmd = [sys.executable, "-c", CTRL_C_ON + CLI_MAIN, "benchmark", "--quick", "--learners",
+           "pilco", "--seeds", "3", "--workers", "2", "--out", str(out)]  # fmt: skip
     proc = subprocess.Popen(
         cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
     )

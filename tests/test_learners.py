@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from ctrl_c import CLI_MAIN, CTRL_C_ON
 from tiny_budgets import BUDGET_ARGS, TINY, TINY_CMA
 
 from simpilco.cli import main
@@ -291,19 +292,18 @@ def test_resume_of_a_run_made_before_the_defaults_were_recorded_keeps_its_policy
 
 # The CLI in a child process whose policy optimisation sleeps 0.5 s per evaluation
 # (numbers unchanged), so that a signal sent just after it starts lands inside it.
-# A shell's background job inherits SIGINT ignored, and then Python raises no
-# KeyboardInterrupt; the child restores the default so the test means the same there.
-_SLOW_OPTIMISATION = """
-import signal, sys, time
-signal.signal(signal.SIGINT, signal.default_int_handler)
+_SLOW_OPTIMISATION = (
+    CTRL_C_ON
+    + """
+import time
 import simpilco.learners.policy_search as policy_search
 original = policy_search.lbfgs
 def slow(value_and_grad, x0, **kw):
     return original(lambda x: (time.sleep(0.5), value_and_grad(x))[1], x0, **kw)
 policy_search.lbfgs = slow
-from simpilco.cli import main
-sys.exit(main(sys.argv[1:]))
 """
+    + CLI_MAIN
+)
 
 
 def _spawn_learn(out: Path, seed: int) -> subprocess.Popen:
