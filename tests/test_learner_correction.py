@@ -276,6 +276,38 @@ def test_the_candidates_of_the_sampled_choice_are_saved_and_scored_again(tiny_ru
     assert entry["rules"]["best"]["real_success"] == best
 
 
+def test_the_particle_search_scores_as_the_sampled_choice_with_exact_gradients(tiny_run):
+    """perf/particle_search.py's ``mean`` objective is the sampled choice's score (another
+    implementation, :func:`~simpilco.learners.initial_policy.sampled_costs`); the gradient of
+    both objectives, GP mean and particles, matches central differences."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "perf"))
+    from _replay import iterations, residual_run
+    from jax.flatten_util import ravel_pytree
+    from particle_search import _Replayed
+
+    from simpilco.learners.initial_policy import sampled_costs
+    from simpilco.learners.progress import Reporter
+    from simpilco.learners.residual import with_gp_mean
+
+    result, _ = tiny_run
+    with residual_run(Path(result.run_dir), Reporter(quiet=True)) as ctx:
+        (it,) = iterations(ctx, [1])
+        replayed = _Replayed(ctx, it, n_starts=8)
+        flat = np.asarray(ravel_pytree(it.start)[0])
+        model = with_gp_mean(it.learned.system.simplified_step, it.gp.dynamics, ctx.angles)
+        score = sampled_costs(model, ctx.system, ctx.policy, flat, replayed.starts)[0]
+        assert replayed.value_and_grad(flat, particles=False)[0] == pytest.approx(score, rel=1e-9)
+        direction = np.random.default_rng(3).standard_normal(flat.shape)
+        h = 1e-5
+        for particles in (False, True):
+            _, grad = replayed.value_and_grad(flat, particles)
+            up = replayed.value_and_grad(flat + h * direction, particles)[0]
+            down = replayed.value_and_grad(flat - h * direction, particles)[0]
+            assert grad @ direction == pytest.approx((up - down) / (2 * h), rel=1e-5, abs=1e-7)
+
+
 def test_the_replans_search_repeated_from_its_files_finds_what_the_run_found(tiny_run):
     """perf/replan_objective.py with the learner's own objective repeats the iteration's
     CMA-ES search (the cost the run recorded); on the model with the GP mean it scores from
