@@ -28,9 +28,9 @@ import numpy as np
 from _output import print_results
 from _replay import iterations, replay_arguments, residual_run
 
-from simpilco.engine import SaturatingCost, evaluate_policy
+from simpilco.engine import evaluate_policy
 from simpilco.learners.progress import Reporter
-from simpilco.learners.residual import ResidualFrame
+from simpilco.learners.refinement import simplified_propagation
 
 _FREE = {"parameter", "constant", "get-tuple-element", "tuple", "bitcast"}
 _HEADER = re.compile(r"^(ENTRY )?%([\w.\-]+) \(.*\{\s*$")
@@ -95,10 +95,7 @@ def main() -> None:
     entries = []
     with residual_run(args.run, Reporter(quiet=True)) as ctx:
         for it in iterations(ctx, [int(i) for i in args.rollouts.split(",")]):
-            system = it.learned.system
-            frame = ResidualFrame.for_system(system, ctx.config.options.residual_moments)
-            without = frame.dynamics(None, system.angle_indices)
-            cost = SaturatingCost.from_spec(system.cost)
+            without = simplified_propagation(it.learned.system, ctx.config.options.residual_moments)
             model = it.learned.model
             entries.append(
                 {
@@ -111,7 +108,7 @@ def main() -> None:
                         ctx.cost,
                         model.init,
                     ),
-                    "without_gp": _objective(ctx.policy, it.start, without, cost, frame.init),
+                    "without_gp": _objective(ctx.policy, it.start, *without),
                 }
             )
     print_results({"benchmark": "kernels of J + dJ", "run": str(args.run), "iterations": entries})

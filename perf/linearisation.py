@@ -49,12 +49,12 @@ from jax.flatten_util import ravel_pytree
 
 import simpilco.engine  # noqa: F401  (float64)
 from simpilco.engine import RBFParams, RBFPolicy, SaturatingCost, cost, evaluate_policy
-from simpilco.engine.residual import METHODS, ResidualDynamics
+from simpilco.engine.residual import METHODS
 from simpilco.learners.config import LearnerConfig
 from simpilco.learners.correction import CorrectedSystem
 from simpilco.learners.initial_policy import simplified_rollout
 from simpilco.learners.loop import run_centres
-from simpilco.learners.residual import ResidualFrame
+from simpilco.learners.refinement import simplified_propagation
 from simpilco.runs import RunDirectory
 from simpilco.systems import get_system
 
@@ -105,10 +105,8 @@ def _evaluate(system, policy, params, saturating, samples: int, seed: int) -> di
     }
     mc_step = per_step.mean(axis=0)
     for method in METHODS:
-        frame = ResidualFrame.for_system(system, method)
-        model = ResidualDynamics(frame.simplified_step, None, frame.horizon, angles, method)
         pred = evaluate_policy(
-            policy, params, model, saturating, frame.init, gradient=False
+            policy, params, *simplified_propagation(system, method), gradient=False
         ).prediction
         step_error = np.abs(np.asarray(pred.costs[1:]) - mc_step)
         beyond = np.flatnonzero(step_error > _DIVERGED)

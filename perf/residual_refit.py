@@ -37,10 +37,10 @@ import numpy as np
 from _output import print_results
 
 import simpilco.engine  # noqa: F401  (float64)
-from simpilco.engine import RBFPolicy, SaturatingCost, evaluate_policy
+from simpilco.engine import RBFPolicy, evaluate_policy
 from simpilco.learners.anchored_search import anchored_cma
 from simpilco.learners.correction import CorrectedSystem
-from simpilco.learners.residual import ResidualFrame
+from simpilco.learners.refinement import simplified_propagation
 from simpilco.systems import get_system
 
 
@@ -63,18 +63,16 @@ def main() -> None:
     angles = tuple(system.angle_indices)
     policy = RBFPolicy.for_system(system, args.centres)
     params = policy.init_params(0, system.init_mean, system.init_cov)
-    cost = SaturatingCost.from_spec(system.cost)
     n_basis = system.state_dim + len(angles) + system.control_dim + 1
     rng = np.random.default_rng(0)
     fits = []
     for _ in range(args.fits):
         weights = 0.1 * rng.standard_normal((n_basis, system.control_dim))
         model = CorrectedSystem(system, weights)
-        frame = ResidualFrame.for_system(model)
+        propagation = simplified_propagation(model)
 
-        def grad(frame=frame):
-            dynamics = frame.dynamics(None, angles)
-            return evaluate_policy(policy, params, dynamics, cost, frame.init)
+        def grad(propagation=propagation):
+            return evaluate_policy(policy, params, *propagation)
 
         def search(generations, model=model):
             return anchored_cma(

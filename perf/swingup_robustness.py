@@ -37,13 +37,16 @@ import numpy as np
 from _output import print_results
 
 import simpilco.engine  # noqa: F401  (float64)
-from simpilco.engine import RBFPolicy, SaturatingCost, evaluate_policy
+from simpilco.engine import RBFPolicy, evaluate_policy
 from simpilco.engine.residual import simplified_model
 from simpilco.learners.anchored_search import anchored_cma
 from simpilco.learners.correction import CorrectedSystem
 from simpilco.learners.initial_policy import rollouts_succeed, sampled_costs, unravel_flat
-from simpilco.learners.refinement import CONTINUATION_SCALES, refine_by_continuation
-from simpilco.learners.residual import ResidualFrame
+from simpilco.learners.refinement import (
+    CONTINUATION_SCALES,
+    refine_by_continuation,
+    simplified_propagation,
+)
 from simpilco.learners.strategies import strategy
 from simpilco.systems import get_system
 
@@ -73,19 +76,16 @@ def main() -> None:
     system = get_system(args.system)
     model_system = _exact_band_model(system)
     model = simplified_model(model_system.simplified_step)
-    angles = tuple(system.angle_indices)
     policy = RBFPolicy.for_system(system, strategy("residual").default_centres(system))
-    saturating = SaturatingCost.from_spec(system.cost)
     rng = np.random.default_rng(0)
     starts = system.sample_initial_states(rng, args.samples)
-    frames = {m: ResidualFrame.for_system(model_system, m) for m in ("linearise", "unscented")}
+    propagations = {m: simplified_propagation(model_system, m) for m in ("linearise", "unscented")}
 
     def describe(theta) -> dict:
         params = unravel_flat(policy)(jnp.asarray(theta))
         out = {}
-        for method, frame in frames.items():
-            dynamics = frame.dynamics(None, angles)
-            J = evaluate_policy(policy, params, dynamics, saturating, frame.init, gradient=False).J
+        for method, propagation in propagations.items():
+            J = evaluate_policy(policy, params, *propagation, gradient=False).J
             out[f"J_{method}"] = float(J)
         ok = rollouts_succeed(model, system, policy, theta, starts)
         out["J_sampled"] = float(sampled_costs(model, system, policy, theta, starts)[0])

@@ -28,12 +28,14 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import NamedTuple
 
 import jax.numpy as jnp
 import numpy as np
 from jax.flatten_util import ravel_pytree
 
 from simpilco.engine import Gaussian, RBFPolicy, SaturatingCost, evaluate_policy
+from simpilco.engine.residual import ResidualDynamics
 from simpilco.learners.initial_policy import InitialPolicy, finish_search, unravel_flat
 from simpilco.learners.optimisers import lbfgs
 from simpilco.learners.residual import ResidualFrame
@@ -41,8 +43,10 @@ from simpilco.learners.residual import ResidualFrame
 __all__ = [
     "CONTINUATION_SCALES",
     "Refinement",
+    "SimplifiedPropagation",
     "refine_by_continuation",
     "refine_under_propagation",
+    "simplified_propagation",
 ]
 
 
@@ -65,18 +69,35 @@ class Refinement:
     seconds: float
 
 
+class SimplifiedPropagation(NamedTuple):
+    """The residual model of a system with ``g = 0``, its cost and initial distribution: what
+    :func:`~simpilco.engine.evaluate_policy` takes after the policy and its parameters."""
+
+    dynamics: ResidualDynamics
+    cost: SaturatingCost
+    init: Gaussian
+
+
+def simplified_propagation(
+    system, method: str = "linearise", scale: float = 1.0
+) -> SimplifiedPropagation:
+    """``J_f``'s model (module docstring) of ``system``'s simplified model, propagated by
+    ``method`` from ``N(mu_0, scale S_0)``."""
+    frame = ResidualFrame.for_system(system, method)
+    init = frame.init if scale == 1.0 else Gaussian(frame.init.mean, scale * frame.init.cov)
+    return SimplifiedPropagation(
+        frame.dynamics(None, system.angle_indices), SaturatingCost.from_spec(system.cost), init
+    )
+
+
 def _propagation_objective(system, policy: RBFPolicy, method: str, scale: float = 1.0):
     """``flat -> (J_f, dJ_f/dflat)`` of the module docstring, from ``N(mu_0, scale S_0)``."""
     unravel = unravel_flat(policy)
-    frame = ResidualFrame.for_system(system, method)
-    if scale != 1.0:
-        frame = replace(frame, init=Gaussian(frame.init.mean, scale * frame.init.cov))
-    saturating = SaturatingCost.from_spec(system.cost)
-    dynamics = frame.dynamics(None, system.angle_indices)
+    propagation = simplified_propagation(system, method, scale)
 
     def value_and_grad(flat):  # the residual model's J with no GP: g = 0
         params = unravel(jnp.asarray(flat))
-        J, grad, _ = evaluate_policy(policy, params, dynamics, saturating, frame.init)
+        J, grad, _ = evaluate_policy(policy, params, *propagation)
         return float(J), np.asarray(ravel_pytree(grad)[0])
 
     return value_and_grad
