@@ -83,12 +83,6 @@ def _objective(model, gp, noise, policy, flat, starts, saturating, horizon, angl
     return jax.value_and_grad(mean_cost)(flat)
 
 
-def _model_cost(model, gp, policy, flat, starts, saturating, horizon, angles) -> float:
-    return float(
-        _objective(model, gp, 0.0, policy, flat, starts, saturating, horizon, angles, False)[0]
-    )
-
-
 class _Replayed:
     """One rebuilt iteration: its learned model, the starts of the objective, fresh starts."""
 
@@ -120,16 +114,20 @@ class _Replayed:
         return float(J), np.asarray(g)
 
     def model_cost(self, flat, starts) -> float:
-        return _model_cost(
+        """Mean cost of the corrected model plus the GP's mean from ``starts``."""
+        value, _ = _objective(
             self.model,
             self.gp,
+            0.0,
             self.ctx.policy,
             jnp.asarray(flat),
             starts,
             self.ctx.cost,
             self.horizon,
             self.angles,
+            False,
         )
+        return float(value)
 
     def judged(self, flat, rollouts: int) -> dict:
         """Mean cost on the fresh starts of the model; real success and cost."""
