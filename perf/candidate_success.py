@@ -53,27 +53,36 @@ from simpilco.learners.residual import with_gp_mean
 from simpilco.learners.strategies.residual import Residual
 
 
+def particle_costs(model, gp, noise, policy, params, starts, seed, saturating, horizon, angles):
+    """``(S,)`` summed cost of one particle from each of ``starts`` (module docstring), the
+    draws of particle ``s`` from stream ``s`` of ``PRNGKey(seed)``; traceable."""
+    prepared = policy.prepare(params)
+    keys = jax.random.split(jax.random.PRNGKey(seed), starts.shape[0])  # one stream a particle
+
+    def particle(x0, key):
+        def step(x, k):
+            u = policy.control_prepared(prepared, x)
+            phi = dynamics_features(x[None], jnp.reshape(u, (1, -1)), angles)
+            mean, var = predict(gp, phi)
+            spread = jnp.sqrt(var[0] + noise) * jax.random.normal(k, x.shape)
+            nxt = model(x, u) + mean[0] + spread
+            return nxt, nxt
+
+        states = jax.lax.scan(step, x0, jax.random.split(key, horizon))[1]
+        return cost(saturating, states, angles).sum()
+
+    return jax.vmap(particle)(starts, keys)
+
+
 @partial(jax.jit, static_argnames=("policy", "horizon", "angles"))
 def _uncertain(model, gp, noise, policy, flats, starts, saturating, horizon, angles):
     """``(P,)`` mean particle cost of each flat policy (module docstring)."""
-    keys = jax.random.split(jax.random.PRNGKey(7), starts.shape[0])  # one stream a particle
 
     def score(flat):
-        prepared = policy.prepare(unravel_flat(policy)(flat))
-
-        def particle(x0, key):
-            def step(x, k):
-                u = policy.control_prepared(prepared, x)
-                phi = dynamics_features(x[None], jnp.reshape(u, (1, -1)), angles)
-                mean, var = predict(gp, phi)
-                spread = jnp.sqrt(var[0] + noise) * jax.random.normal(k, x.shape)
-                nxt = model(x, u) + mean[0] + spread
-                return nxt, nxt
-
-            states = jax.lax.scan(step, x0, jax.random.split(key, horizon))[1]
-            return cost(saturating, states, angles).sum()
-
-        return jax.vmap(particle)(starts, keys).mean()
+        params = unravel_flat(policy)(flat)
+        return particle_costs(
+            model, gp, noise, policy, params, starts, 7, saturating, horizon, angles
+        ).mean()
 
     return jax.vmap(score)(flats)
 

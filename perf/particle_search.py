@@ -36,11 +36,10 @@ import jax.numpy as jnp
 import numpy as np
 from _output import print_results
 from _replay import iterations, replay_arguments, residual_run
-from candidate_success import _candidates, real_success
+from candidate_success import _candidates, particle_costs, real_success
 from jax.flatten_util import ravel_pytree
 
-from simpilco.engine import cost, dynamics_features
-from simpilco.engine.gp import predict
+from simpilco.engine import cost
 from simpilco.engine.rebased import deterministic_rollout
 from simpilco.engine.residual import simplified_model
 from simpilco.learners.initial_policy import unravel_flat
@@ -64,21 +63,9 @@ def _objective(model, gp, noise, policy, flat, starts, saturating, horizon, angl
                 lambda x0: deterministic_rollout(mean_model, policy, params, x0, horizon)[0]
             )(starts)
             return cost(saturating, states[:, 1:], angles).sum(-1).mean()
-        prepared = policy.prepare(params)
-        keys = jax.random.split(jax.random.PRNGKey(11), starts.shape[0])
-
-        def particle(x0, key):
-            def step(x, k):
-                u = policy.control_prepared(prepared, x)
-                phi = dynamics_features(x[None], jnp.reshape(u, (1, -1)), angles)
-                m, var = predict(gp, phi)
-                nxt = model(x, u) + m[0] + jnp.sqrt(var[0] + noise) * jax.random.normal(k, x.shape)
-                return nxt, nxt
-
-            states = jax.lax.scan(step, x0, jax.random.split(key, horizon))[1]
-            return cost(saturating, states, angles).sum()
-
-        return jax.vmap(particle)(starts, keys).mean()
+        return particle_costs(
+            model, gp, noise, policy, params, starts, 11, saturating, horizon, angles
+        ).mean()
 
     return jax.value_and_grad(mean_cost)(flat)
 
