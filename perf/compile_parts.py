@@ -19,6 +19,7 @@ and the linear stand-in is what its physics costs to compile.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -28,7 +29,6 @@ from _output import print_results
 
 import simpilco.engine  # noqa: F401  (float64)
 from simpilco.engine import RBFPolicy, evaluate_policy
-from simpilco.engine.residual import ResidualDynamics
 from simpilco.learners.refinement import simplified_propagation
 from simpilco.systems import get_system
 from simpilco.systems.integrate import rk4_hold_step
@@ -70,9 +70,7 @@ def compile_parts(name: str, centres: int) -> dict:
     }
     out = {}
     for label, step in models.items():
-        dynamics = ResidualDynamics(
-            step, None, base.dynamics.horizon, base.dynamics.angles, "linearise", None
-        )
+        dynamics = dataclasses.replace(base.dynamics, simplified=step)
         for gradient in (False, True):
             clock = time.perf_counter()
             lowered = evaluate_policy.lower(

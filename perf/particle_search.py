@@ -39,10 +39,8 @@ from _replay import iterations, replay_arguments, residual_run
 from candidate_success import _candidates, particle_costs, real_success
 from jax.flatten_util import ravel_pytree
 
-from simpilco.engine import cost
-from simpilco.engine.rebased import deterministic_rollout
 from simpilco.engine.residual import simplified_model
-from simpilco.learners.initial_policy import unravel_flat
+from simpilco.learners.initial_policy import _mean_costs, sampled_costs, unravel_flat
 from simpilco.learners.model_fit import observation_noise
 from simpilco.learners.optimisers import lbfgs
 from simpilco.learners.progress import Reporter
@@ -56,13 +54,11 @@ def _objective(model, gp, noise, policy, flat, starts, saturating, horizon, angl
     """Mean summed cost of the rollouts from ``starts`` (module docstring) and its gradient."""
 
     def mean_cost(flat):
-        params = unravel_flat(policy)(flat)
-        if not particles:
+        if not particles:  # the sampled choice's own score
             mean_model = with_gp_mean(model, gp, angles)
-            states = jax.vmap(
-                lambda x0: deterministic_rollout(mean_model, policy, params, x0, horizon)[0]
-            )(starts)
-            return cost(saturating, states[:, 1:], angles).sum(-1).mean()
+            flats = flat[None]
+            return _mean_costs(mean_model, policy, flats, starts, saturating, horizon, angles)[0]
+        params = unravel_flat(policy)(flat)
         return particle_costs(
             model, gp, noise, policy, params, starts, 11, saturating, horizon, angles
         ).mean()
@@ -100,27 +96,17 @@ class _Replayed:
         )
         return float(J), np.asarray(g)
 
-    def model_cost(self, flat, starts) -> float:
-        """Mean cost of the corrected model plus the GP's mean from ``starts``."""
-        value, _ = _objective(
-            self.model,
-            self.gp,
-            0.0,
-            self.ctx.policy,
-            jnp.asarray(flat),
-            starts,
-            self.ctx.cost,
-            self.horizon,
-            self.angles,
-            False,
-        )
-        return float(value)
+    def model_costs(self, flats, starts) -> np.ndarray:
+        """Mean cost of each flat policy on the corrected model plus the GP's mean from
+        ``starts``: the sampled choice's score, without a gradient."""
+        mean_model = with_gp_mean(self.model, self.gp, self.angles)
+        return sampled_costs(mean_model, self.ctx.system, self.ctx.policy, flats, starts)
 
     def judged(self, flat, rollouts: int) -> dict:
         """Mean cost on the fresh starts of the model; real success and cost."""
         success, real_cost = real_success(self.ctx, self.act, flat, rollouts)
         return {
-            "model_cost_fresh": self.model_cost(flat, self.fresh),
+            "model_cost_fresh": float(self.model_costs(flat, self.fresh)[0]),
             "real_success": success,
             "real_cost": real_cost,
         }
@@ -138,9 +124,9 @@ class _Replayed:
                 method=ctx.config.options.residual_moments,
                 seed=ctx.seed(self.it.index, "refine"),
             )
-            costs = [self.model_cost(stage, self.starts) for stage in stages]
+            costs = self.model_costs(np.stack(stages), self.starts)
             best = int(np.argmin(costs))
-            record = {"stage": CONTINUATION_SCALES[best], "value": costs[best]}
+            record = {"stage": CONTINUATION_SCALES[best], "value": float(costs[best])}
             return stages[best], record | {"seconds": time.perf_counter() - clock}
         particles = objective == "particles"
         start_value = self.value_and_grad(origin, particles)[0]

@@ -277,9 +277,10 @@ def test_the_candidates_of_the_sampled_choice_are_saved_and_scored_again(tiny_ru
 
 
 def test_the_particle_search_scores_as_the_sampled_choice_with_exact_gradients(tiny_run):
-    """perf/particle_search.py's ``mean`` objective is the sampled choice's score (another
-    implementation, :func:`~simpilco.learners.initial_policy.sampled_costs`); the gradient of
-    both objectives, GP mean and particles, matches central differences."""
+    """perf/particle_search.py's ``mean`` objective, built from the replayed iteration, is the
+    sampled choice's score of the same model and starts
+    (:func:`~simpilco.learners.initial_policy.sampled_costs`); the gradient of both
+    objectives, GP mean and particles, matches central differences."""
     import sys
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "perf"))
