@@ -35,10 +35,10 @@ and D_in inputs, RBF policy with N centres, F controls, P features):
 * policy: ``F(F+1)/2 N^2 H + F N H`` (its moments) and ``F N^2`` (its
   weights ``(K + sn^2 I)^-1 t``, computed once per evaluation with an
   ``N^3/3``-flop factorisation);
-* the gradient: reverse mode through checkpointed steps and checkpointed
-  pair passes evaluates every forward exponential ~3 times (forward,
-  recomputation of the step, recomputation of the pair) plus the adjoint
-  arithmetic, so ``~3x`` the exponentials and ``~3-4x`` the flops.
+* the gradient: reverse mode through checkpointed pair passes evaluates
+  every forward exponential twice (forward, recomputation of the pair in
+  the backward pass) plus the adjoint arithmetic (two more ``n x n x D_in``
+  products), so ``2x`` the exponentials and ``~3-4x`` the flops.
 """
 
 from __future__ import annotations
@@ -222,7 +222,7 @@ def count_work(E: int, n: int, H: int, N: int, F: int, P: int, d_in: int, D: int
         "exps_gp_mean": gp_mean_exps,
         "exps_policy": policy_exps,
         "flops_per_J_approx": flops,
-        "exps_per_grad_approx": 3 * exps,
+        "exps_per_grad_approx": 2 * exps,
         "flops_per_grad_approx": 4 * flops,
     }
 

@@ -183,6 +183,24 @@ def test_gradient_matches_central_differences(system, policy_kind, reference):
     )
 
 
+def test_the_gradient_stores_no_kernel_products_per_step():
+    """The backward pass through the horizon keeps a few ``n x n`` arrays, not one per
+    output pair and step: those would take ``pairs n^2 H 8`` bytes (154 MB here), the
+    memory that would otherwise force recomputing every step."""
+    n, horizon = 400, 40
+    p = make_problem("pendulum", n=n)
+    model = GPDynamics(p.gp, zero_reference(horizon, p.D, p.F), p.angles)
+
+    def expected_cost(params):
+        return evaluate_policy(p.policy, params, model, p.cost, p.init, gradient=False).J
+
+    memory = jax.jit(jax.grad(expected_cost)).lower(p.params).compile().memory_analysis()
+    if memory is None:
+        pytest.skip("this backend reports no memory analysis")
+    pairs = p.gp.pair_weights.shape[0]
+    assert memory.temp_size_in_bytes < pairs * n * n * horizon * 8 / 4
+
+
 # ----------------------------------------------------------------------------- PSD
 
 

@@ -39,9 +39,10 @@ holds the GP, the reference and the static choices;
 :func:`~simpilco.engine.evaluation.evaluate_policy` gives the expected
 return ``J = sum_{t=1}^{H} E[c(x^R_t)]`` (eq. 3.1/3.7, the constant
 ``t = 0`` term dropped) and ``dJ/dtheta`` by reverse-mode autodiff through
-the whole ``lax.scan`` (eq. 3.15-3.20). When the ``n x n`` kernel products
-of every step would not fit in 256 MiB, each step is checkpointed: they
-are recomputed, not stored, in the backward pass.
+the whole ``lax.scan`` (eq. 3.15-3.20). The backward pass stores no ``n x n``
+array per step: each output pair's kernel products are recomputed from the
+pair's ``O(nD)`` inputs (:mod:`simpilco.engine.moment_matching`), and the
+pair weights, the same at every step, are stored once.
 """
 
 from __future__ import annotations
@@ -194,20 +195,6 @@ _step_seeing_reference = partial(_step, see_reference=True)
 """The ``reference_inputs`` step: the reference state's features appended to the GP input."""
 
 
-_RESIDUAL_BUDGET_BYTES = 256 * 2**20
-
-
-def _needs_checkpoint(gp: GPPosterior | None, reference: Reference) -> bool:
-    """Recompute each step in the backward pass when storing its ``n x n``
-    kernel products for the whole horizon would exceed 256 MiB (never
-    without a GP)."""
-    if gp is None:
-        return False
-    pairs, n, _ = gp.pair_weights.shape
-    horizon = reference.controls.shape[0]
-    return pairs * n * n * horizon * 8 > _RESIDUAL_BUDGET_BYTES
-
-
 def scan_prediction(
     policy, angles, params, gp, cost, init: Gaussian, reference: Reference, step=_step
 ) -> Prediction:
@@ -216,12 +203,10 @@ def scan_prediction(
     ``step(policy, angles, prepared, gp, mean, cov, ref_x, ref_u)`` returns
     the moments of ``s_{t+1}`` and the policy's :class:`MomentMatch` at
     ``t``. The default is the GP step above; the residual model
-    (:mod:`simpilco.engine.residual`) passes its own and shares the scan,
-    the costs of ``x^R_t = s_t + x^A_t`` and the checkpointing.
+    (:mod:`simpilco.engine.residual`) passes its own and shares the scan
+    and the costs of ``x^R_t = s_t + x^A_t``.
     """
     prepared = policy.prepare(params)
-    if _needs_checkpoint(gp, reference):
-        step = jax.checkpoint(step, static_argnums=(0, 1))
 
     def body(carry, ref):
         mean, cov = carry
