@@ -96,8 +96,10 @@ def _moments(inputs, beta, log_l, log_sf, mean, cov, pair_weights, model_varianc
     pa, pb = output_pairs(E)
     nu = inputs - mean
     # Checkpointed: the backward pass recomputes each pair's n x n exponentials
-    # rather than storing and re-reading them, which is faster on this CPU
-    # (cart-pole gradient at n = 280: 270 ms with, 408 ms without).
+    # from the pair's O(nD) inputs rather than storing them for every pair and
+    # step of the horizon (which would take pairs n^2 H 8 bytes), and that is
+    # faster on this CPU too (cart-pole gradient at n = 280: 270 ms with, 408 ms
+    # without).
     pair = jax.checkpoint(_pair_second_moment)
     # One pair after the other (unrolled, at most E(E+1)/2 = 10 for the
     # cart-pole): a vmapped pass forms all pairs' n x n exponents at once and
