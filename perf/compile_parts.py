@@ -31,7 +31,6 @@ import simpilco.engine  # noqa: F401  (float64)
 from simpilco.engine import RBFPolicy, evaluate_policy
 from simpilco.learners.refinement import simplified_propagation
 from simpilco.systems import get_system
-from simpilco.systems.integrate import rk4_hold_step
 
 
 @dataclass(frozen=True)
@@ -44,18 +43,6 @@ class _Linear:
         return x + 0.05 * jnp.concatenate([x[1:], jnp.reshape(u, (-1,))])[: self.state_dim]
 
 
-@dataclass(frozen=True, eq=False)
-class _RK4:
-    """The system's simplified physics, ``substeps`` RK4 sub-steps a control period."""
-
-    model: object
-    substeps: int
-
-    def __call__(self, x, u):
-        m = self.model
-        return rk4_hold_step(m.derivative, x, u, m.params, m.dt, m.u_max, self.substeps)
-
-
 def compile_parts(name: str, centres: int) -> dict:
     """The module docstring's figures for system ``name``."""
     system = get_system(name)
@@ -64,8 +51,8 @@ def compile_parts(name: str, centres: int) -> dict:
     base = simplified_propagation(system)
     models = {
         "simplified_step": system.simplified_step,
-        "rk4_1_substep": _RK4(system.model, 1),
-        "rk4_10_substeps": _RK4(system.model, 10),
+        "rk4_1_substep": dataclasses.replace(system.model, substeps=1).step,
+        "rk4_10_substeps": dataclasses.replace(system.model, substeps=10).step,
         "linear": _Linear(system.state_dim),
     }
     out = {}
