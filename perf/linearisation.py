@@ -86,7 +86,7 @@ def _policies(run: RunDirectory, system, unravel) -> list[tuple[str, RBFParams, 
         model = system
         if "correction_weights" in stored:
             held = run.config.options.held_force
-            model = CorrectedSystem(system, stored["correction_weights"], held)
+            model = CorrectedSystem.from_arrays(system, stored, held)
         out.append((file.name, params, model))
     return out
 

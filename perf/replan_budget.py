@@ -43,9 +43,8 @@ def main() -> None:
     learner = config["learner"]
     system = get_system(learner["system"], **learner.get("system_overrides", {}))
     with np.load(args.run_dir / "policies" / "policy_001.npz") as saved:
-        weights = saved["correction_weights"]
+        corrected = CorrectedSystem.from_arrays(system, saved, learner.get("held_force", False))
         centres = saved["centres"].shape[0]
-    corrected = CorrectedSystem(system, weights, learner.get("held_force", False))
     policy = RBFPolicy.for_system(system, centres)
     seed = derived_seed(learner["seed"], 1, "cma")
     searches = []

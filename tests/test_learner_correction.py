@@ -371,7 +371,7 @@ def test_sampled_replan_runs_the_candidate_with_the_lowest_sampled_cost(tiny_run
 def test_correction_options_are_checked_and_older_runs_keep_their_model():
     with pytest.raises(ConfigError, match="replan_select must be one of predicted, sampled"):
         LearnerConfig.build(learner="residual", replan_select="best")
-    with pytest.raises(ConfigError, match="correction must be one of force, none"):
+    with pytest.raises(ConfigError, match="correction must be one of force, parameters, none"):
         LearnerConfig.build(learner="residual", correction="spring")
     with pytest.raises(ConfigError, match="replan must be true or false"):
         LearnerConfig.build(learner="residual", replan="yes")

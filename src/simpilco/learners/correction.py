@@ -72,6 +72,22 @@ of the errors falls from (0.042, 0.81, 2.1, 0.11) to (0.012, 0.030, 0.094,
 The held force of before read -23.8 and -24.3 (k50: -45.3, -46.3), with a
 spurious damping of the cart's velocity (-1.0 N s/m; k50: -2.1) to offset
 the energy it added.
+
+A force where the control acts cannot express a wrong mass or length: those
+change every coordinate's acceleration, the pole's as well as the cart's.
+With ``calibrate`` (``correction = "parameters"``) the fit also rescales the
+simplified model's physical scales (:attr:`~simpilco.systems.System.scale_parameters`:
+masses and lengths), each ``p_k = p_k^0 e^{s_k}``, with a log-normal prior,
+
+.. math::  L(W, s) = L(W) + \\sum_k (s_k / \\sigma_s)^2, \\qquad \\sigma_s = 0.5,
+
+so a factor of ``e^{0.5} = 1.65`` costs as much as one transition missed by the
+uncorrected spread; the force still takes friction and the band. On
+``cartpole-mismatch/k25`` (simplified masses 0.65 and 0.375 kg and length
+0.625 m, real 0.5 each), from the first rollout of seeds 0-2: masses
+0.49-0.51 and 0.44-0.47 kg, length 0.50-0.52 m, and on the next rollout the
+spread of the errors in ``dtheta`` is 0.09-0.16 rad/s against 0.67-0.89 with the
+force alone (2.4-3.1 uncorrected).
 """
 
 from __future__ import annotations
@@ -88,8 +104,10 @@ from scipy.optimize import least_squares
 
 from simpilco.engine.propagation import dynamics_features
 from simpilco.engine.trig import feature_indices
+from simpilco.errors import ConfigError
 from simpilco.systems import LearningSystem
 from simpilco.systems.composed import ComposedSystem
+from simpilco.systems.protocols import CalibratableSystem
 
 __all__ = [
     "Correction",
@@ -97,6 +115,7 @@ __all__ = [
     "corrected_step",
     "feature_half_ranges",
     "fit_correction",
+    "scale_names",
 ]
 
 PRIOR_WEIGHT = 0.1
@@ -104,6 +123,9 @@ PRIOR_WEIGHT = 0.1
 
 RIDGE = 1e-4
 """``lambda`` of the module docstring."""
+
+SCALE_PRIOR_STD = 0.5
+"""``sigma_s`` of the module docstring."""
 
 _SPREAD_FLOOR = 1e-6
 
@@ -115,11 +137,15 @@ class Correction(NamedTuple):
         weights: ``(p, F)`` ``W`` of the module docstring.
         error_std_before: ``(D,)`` spread of ``x_{t+1} - f_0(x_t, u_t)``.
         error_std_after: ``(D,)`` spread of ``x_{t+1} - f_W(x_t, u_t)``.
+        log_scales: ``(S,)`` ``s`` of the module docstring (empty: not calibrated).
+        parameters: ``(name, value)`` of each rescaled parameter of the simplified model.
     """
 
     weights: np.ndarray
     error_std_before: np.ndarray
     error_std_after: np.ndarray
+    log_scales: np.ndarray
+    parameters: tuple[tuple[str, float], ...]
 
 
 def _basis(x, u, angles):
@@ -128,10 +154,11 @@ def _basis(x, u, angles):
     return jnp.concatenate([phi, jnp.ones(1, dtype=phi.dtype)])
 
 
-def corrected_step(system, weights, x, u, held: bool = False, extra=None):
+def corrected_step(system, weights, x, u, held: bool = False, extra=None, log_scales=None):
     """``f_W(x, u)`` of the module docstring (pure JAX); ``held``: the force of ``(x, u)``
     held over the period (the model of version 0.1.0's first ``residual`` runs);
-    ``extra(x, u)``, if given, a further force added to the fitted one."""
+    ``extra(x, u)``, if given, a further force added to the fitted one; ``log_scales``
+    ``(S,)``, if not empty, the simplified model's scales ``s``."""
     x = jnp.asarray(x, dtype=float)
     u = jnp.clip(jnp.reshape(jnp.asarray(u, dtype=x.dtype), (-1,)), -system.u_max, system.u_max)
     angles = tuple(system.angle_indices)
@@ -146,20 +173,23 @@ def corrected_step(system, weights, x, u, held: bool = False, extra=None):
         def force(_x, _u):
             return start
 
+    step = system.simplified_step_forced
+    if log_scales is not None and jnp.shape(log_scales)[0]:
+        step = system.rescaled_model(log_scales).step_forced
     if extra is None:
-        return system.simplified_step_forced(x, u, force)
-    return system.simplified_step_forced(x, u, lambda xi, ui: force(xi, ui) + extra(xi, ui))
+        return step(x, u, force)
+    return step(x, u, lambda xi, ui: force(xi, ui) + extra(xi, ui))
 
 
 @dataclass(frozen=True)
 class _ForcedStep:
-    """``(W, x, u) -> f_W(x, u)`` for one system: static, equal for equal systems."""
+    """``(W, s, x, u) -> f_W(x, u)`` for one system: static, equal for equal systems."""
 
     system: Any
     held: bool
 
-    def __call__(self, weights, x, u):
-        return corrected_step(self.system, weights, x, u, self.held)
+    def __call__(self, weights, log_scales, x, u):
+        return corrected_step(self.system, weights, x, u, self.held, log_scales=log_scales)
 
 
 class CorrectedSystem(ComposedSystem):
@@ -168,22 +198,31 @@ class CorrectedSystem(ComposedSystem):
     The task and the real system are ``system``'s own, so the CMA-ES search and
     the propagation use it as they use the system
     (:mod:`simpilco.learners.initial_policy`, :mod:`simpilco.engine.residual`).
-    Its :attr:`simplified_step` carries ``W`` as traced data, so the programs
-    compiled for one fit serve the next (every ``residual`` iteration refits).
+    Its :attr:`simplified_step` carries ``W`` and ``s`` as traced data, so the
+    programs compiled for one fit serve the next (every ``residual`` iteration refits).
 
     Attributes:
         base: the system corrected.
         weights: ``(p, F)`` ``W`` of the module docstring.
         held: the force of ``(x_t, u_t)`` held over the period instead of acting
             along it.
+        log_scales: ``(S,)`` ``s`` of the module docstring; empty: the model's own scales.
     """
 
-    def __init__(self, system: LearningSystem, weights, held: bool = False):
+    def __init__(self, system: LearningSystem, weights, held: bool = False, log_scales=()):
         self.base = system
         self.weights = jnp.asarray(weights, dtype=float)
         self.held = held
+        self.log_scales = jnp.asarray(log_scales, dtype=float)
         self.task, self.real = system.task, system.real
-        self.model = _CorrectedModel(_ForcedStep(system, held), self.weights)
+        self.model = _CorrectedModel(_ForcedStep(system, held), self.weights, self.log_scales)
+
+    @classmethod
+    def from_arrays(cls, system: LearningSystem, arrays, held: bool = False) -> CorrectedSystem:
+        """The corrected model a ``residual`` policy file holds (its ``correction_weights``
+        and, from version 0.9.8 on, ``correction_log_scales``)."""
+        log_scales = arrays.get("correction_log_scales", ())
+        return cls(system, arrays["correction_weights"], held, log_scales)
 
     @property
     def name(self) -> str:
@@ -202,8 +241,9 @@ class CorrectedSystem(ComposedSystem):
 
     @property
     def simplified_step(self) -> jax.tree_util.Partial:
-        """``f_W(x, u)``: the simplified step with the fitted force (a pytree, ``W`` its leaf)."""
-        return jax.tree_util.Partial(self.model.forced, self.weights)
+        """``f_W(x, u)``: the simplified step with the fitted force (a pytree, ``W`` and
+        ``s`` its leaves)."""
+        return jax.tree_util.Partial(self.model.forced, self.weights, self.log_scales)
 
 
 @dataclass(frozen=True)
@@ -212,14 +252,15 @@ class _CorrectedModel:
 
     forced: _ForcedStep
     weights: jax.Array
+    log_scales: jax.Array
 
     def step(self, x, u):
-        return self.forced(self.weights, x, u)
+        return self.forced(self.weights, self.log_scales, x, u)
 
     def step_forced(self, x, u, force):
         """``f_W`` with a further ``force`` where the control acts."""
         system, held = self.forced.system, self.forced.held
-        return corrected_step(system, self.weights, x, u, held, extra=force)
+        return corrected_step(system, self.weights, x, u, held, force, self.log_scales)
 
 
 def feature_half_ranges(system, states: np.ndarray) -> np.ndarray:
@@ -243,9 +284,16 @@ def fit_correction(
     trajectories: Sequence[tuple[np.ndarray, np.ndarray]],
     held: bool = False,
     prior_weight: float = PRIOR_WEIGHT,
+    calibrate: bool = False,
 ) -> Correction:
-    """Fit ``W`` to real ``(states (H+1, D), controls (H, F))`` pairs (module docstring;
-    ``prior_weight`` is ``mu``)."""
+    """Fit ``W`` (and with ``calibrate`` the scales ``s``) to real ``(states (H+1, D),
+    controls (H, F))`` pairs (module docstring; ``prior_weight`` is ``mu``).
+
+    Raises:
+        ConfigError: ``calibrate`` on a system with no physical scales to fit.
+    """
+    names = scale_names(system) if calibrate else ()
+    S = len(names)
     angles = tuple(system.angle_indices)
     x = jnp.asarray(np.concatenate([s[:-1] for s, _ in trajectories]), dtype=float)
     u = jnp.asarray(np.concatenate([c for _, c in trajectories]), dtype=float)
@@ -254,15 +302,16 @@ def fit_correction(
     F = u.shape[1]
 
     def errors(flat):
-        weights = jnp.reshape(flat, (p, F))
-        step = partial(corrected_step, system, weights, held=held)
+        weights = jnp.reshape(flat[S:], (p, F))
+        step = partial(corrected_step, system, weights, held=held, log_scales=flat[:S])
         return x_next - jax.vmap(step)(x, u)
 
-    zero = jnp.zeros(p * F)
+    zero = jnp.zeros(S + p * F)
     before = np.asarray(errors(zero))
     scale = jnp.asarray(np.maximum(before.std(0), _SPREAD_FLOOR))
     reach = prior_weight**0.5 * feature_half_ranges(system, np.asarray(x)) / system.u_max
-    prior = jnp.asarray(np.sqrt(np.maximum(np.repeat(reach**2, F), RIDGE)))
+    force_prior = np.sqrt(np.maximum(np.repeat(reach**2, F), RIDGE))
+    prior = jnp.asarray(np.concatenate([np.full(S, 1.0 / SCALE_PRIOR_STD), force_prior]))
 
     def scaled(flat):
         return jnp.concatenate([(errors(flat) / scale).ravel(), prior * flat])
@@ -271,8 +320,26 @@ def fit_correction(
     jacobian = jax.jit(jax.jacfwd(scaled))
     solution = least_squares(
         lambda w: np.asarray(value(jnp.asarray(w))),
-        np.zeros(p * F),
+        np.zeros(S + p * F),
         jac=lambda w: np.asarray(jacobian(jnp.asarray(w))),
     )
     after = np.asarray(errors(jnp.asarray(solution.x)))
-    return Correction(np.reshape(solution.x, (p, F)), before.std(0), after.std(0))
+    log_scales = solution.x[:S]
+    nominal = system.scale_values if S else ()
+    parameters = tuple(
+        (name, float(value * np.exp(s)))
+        for name, value, s in zip(names, nominal, log_scales, strict=True)
+    )
+    weights = np.reshape(solution.x[S:], (p, F))
+    return Correction(weights, before.std(0), after.std(0), log_scales, parameters)
+
+
+def scale_names(system) -> tuple[str, ...]:
+    """The physical scales ``calibrate`` fits, or a :class:`ConfigError` naming the system."""
+    names = system.scale_parameters if isinstance(system, CalibratableSystem) else ()
+    if not names:
+        raise ConfigError(
+            f"correction = 'parameters' fits the simplified model's masses and lengths, and "
+            f"{system.name!r} declares none (a built-in system does); use correction = 'force'"
+        )
+    return tuple(names)

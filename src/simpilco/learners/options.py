@@ -51,7 +51,7 @@ MOMENT_METHODS = ("linearise", "unscented")
 """How ``residual`` pushes a Gaussian through the simplified model
 (:mod:`simpilco.engine.residual`)."""
 
-CORRECTIONS = ("force", "none")
+CORRECTIONS = ("force", "parameters", "none")
 """``residual``'s model corrections: a fitted force (:mod:`simpilco.learners.correction`)
 or none."""
 
@@ -137,7 +137,8 @@ class ResidualOptions:
     correction: str = option_field(
         "force",
         "fit a force on the actuated coordinates to the real data before the GP is trained "
-        "(force), or train the GP on the simplified model's own errors (none)",
+        "(force), the force and the simplified model's masses and lengths (parameters; a "
+        "built-in system), or train the GP on the simplified model's own errors (none)",
         choices=CORRECTIONS,
     )
     held_force: bool = option_field(

@@ -28,6 +28,7 @@ from simpilco._lazy import lazy_names
 from simpilco.systems.gym_ids import register_envs as _register_envs
 
 _HOMES = {
+    "CalibratableSystem": "protocols",
     "CartPoleBandConfig": "configs",
     "CostSpec": "spec",
     "LearningSystem": "protocols",

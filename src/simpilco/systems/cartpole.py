@@ -145,6 +145,7 @@ CARTPOLE = Physics(
     success=SuccessSpec(radius=0.1, window=1.0, cart_limit=0.2, cart_index=0),
     draw=draw_cartpole,
     swing=swing,
+    scale_parameters=("m_cart", "m_pole", "l"),
 )
 """The cart-pole family: out of bounds past |x_c| 50 m, |dx_c| 50 m/s, |dtheta| 100 rad/s.
 

@@ -143,6 +143,7 @@ PENDULUM = Physics(
     success=SuccessSpec(radius=0.1, window=1.0),
     draw=draw_pendulum,
     swing=swing,
+    scale_parameters=("m", "l"),
 )
 """The pendulum family. |dphi| beyond 100 rad/s (16 turns a second) is out of bounds:
 uniformly random controls, as in PILCO's first rollouts, stay below 35 rad/s."""

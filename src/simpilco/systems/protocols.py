@@ -30,7 +30,14 @@ from simpilco.systems.integrate import Force
 from simpilco.systems.rollout import Rollout
 from simpilco.systems.spec import CostSpec
 
-__all__ = ["DataclassRecord", "LearningSystem", "Policy", "RealSystem", "SimplifiedModel"]
+__all__ = [
+    "CalibratableSystem",
+    "DataclassRecord",
+    "LearningSystem",
+    "Policy",
+    "RealSystem",
+    "SimplifiedModel",
+]
 
 Policy = Callable[[np.ndarray], Any]
 """``policy(observed state (D,)) -> control (F,)`` or a scalar, plain NumPy."""
@@ -187,4 +194,24 @@ class LearningSystem(Protocol):
 
     def real_rollout(self, policy: Policy, seed: int, x0: np.ndarray | None = None) -> Rollout:
         """:meth:`RealSystem.rollout` of the system's real system."""
+        ...
+
+
+@runtime_checkable
+class CalibratableSystem(LearningSystem, Protocol):
+    """A system whose simplified model has named physical scales that may be refitted
+    (:class:`~simpilco.systems.System`; a user system has none)."""
+
+    @property
+    def scale_parameters(self) -> tuple[str, ...]:
+        """Names of the simplified model's positive physical scales (masses, lengths)."""
+        ...
+
+    @property
+    def scale_values(self) -> tuple[float, ...]:
+        """The simplified model's value of each of :attr:`scale_parameters`."""
+        ...
+
+    def rescaled_model(self, log_scales: jax.Array) -> SimplifiedModel:
+        """The simplified model with scale ``i`` multiplied by ``exp(log_scales[i])``."""
         ...

@@ -111,6 +111,9 @@ class Physics:
         draw: ``(axes, x, config) -> None``, draws a state with matplotlib.
         swing: ``(x, config) -> u``, an energy-pumping swing-up feedback (NumPy)
             that ``simpilco simulate --policy swing`` uses to reach the top.
+        scale_parameters: fields of ``params`` that are positive physical
+            scales (masses, lengths), which a calibration of the simplified
+            model may rescale (``residual``'s ``correction = "parameters"``).
     """
 
     family: str
@@ -125,3 +128,4 @@ class Physics:
     success: SuccessSpec
     draw: Callable[[Any, np.ndarray, Any], None]
     swing: Callable[[np.ndarray, Any], float]
+    scale_parameters: tuple[str, ...] = ()

@@ -123,6 +123,28 @@ class System(ComposedSystem):
         """Tip distance (m) from the target allowed over the last second: 0.1 m."""
         return self.physics.success.radius
 
+    @property
+    def scale_parameters(self) -> tuple[str, ...]:
+        """The simplified model's positive physical scales (masses, lengths) that a
+        calibration may rescale, :attr:`Physics.scale_parameters`."""
+        return self.physics.scale_parameters
+
+    @property
+    def scale_values(self) -> tuple[float, ...]:
+        """The simplified model's values of :attr:`scale_parameters`."""
+        return tuple(float(getattr(self.model.params, name)) for name in self.scale_parameters)
+
+    def rescaled_model(self, log_scales) -> RK4Model:
+        """The simplified model with parameter ``scale_parameters[i]`` multiplied by
+        ``exp(log_scales[i])``; ``log_scales`` (S,) may be traced, so one compiled
+        program serves every value."""
+        params = self.model.params
+        scaled = {
+            name: getattr(params, name) * jnp.exp(log_scales[i])
+            for i, name in enumerate(self.scale_parameters)
+        }
+        return dataclasses.replace(self.model, params=dataclasses.replace(params, **scaled))
+
     def _real_step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """True next state of the real system (:meth:`Simulator.step`), for tests that
         compare a model with the real dynamics one period at a time."""

@@ -3,7 +3,8 @@
 The same first policy as ``difference``; then the ``pilco`` loop on the
 model ``x_{t+1} = f_W(x_t, u_t) + g(x_t, u_t)``: ``f_W`` the simplified model
 with a force fitted to the real data (:mod:`~simpilco.learners.correction`;
-``correction = "none"``: ``f`` itself), ``g`` a GP on the residuals
+``correction = "parameters"``: with the model's masses and lengths refitted too;
+``"none"``: ``f`` itself), ``g`` a GP on the residuals
 ``x_{t+1} - f_W(x_t, u_t)`` of every real transition, as a function of the
 absolute state and control (:class:`~simpilco.learners.residual.ResidualFrame`).
 With ``noisy_observations`` the policy in the prediction acts, as the real one
@@ -20,7 +21,7 @@ from dataclasses import replace
 
 from simpilco.learners.config import LearnerConfig
 from simpilco.learners.context import LearningContext
-from simpilco.learners.correction import CorrectedSystem, fit_correction
+from simpilco.learners.correction import CorrectedSystem, fit_correction, scale_names
 from simpilco.learners.model_fit import FittedGP, observation_noise
 from simpilco.learners.policy_search import lbfgs_search
 from simpilco.learners.replan import WARM_PART, replan
@@ -51,22 +52,32 @@ class Residual:
     def first_policy(self, ctx: LearningContext) -> FirstPolicy:
         """CMA-ES on the simplified model, refined under the residual model's propagation."""
         options = ctx.config.options
+        if options.correction == "parameters":
+            scale_names(ctx.system)  # before any real rollout: a clear error if it has none
         return cma_first_policy(ctx, options.cma, options.residual_moments)
 
     def learn_model(self, ctx: LearningContext, first: FirstPolicy, records) -> LearnedModel:
         options = ctx.config.options
-        if options.correction != "force":
+        if options.correction == "none":
             return LearnedModel(
                 ResidualFrame.for_system(ctx.system, options.residual_moments), ctx.system
             )
         correction = fit_correction(
-            ctx.system, [r.trajectory for r in records], held=options.held_force
+            ctx.system,
+            [r.trajectory for r in records],
+            held=options.held_force,
+            calibrate=options.correction == "parameters",
         )
-        corrected = CorrectedSystem(ctx.system, correction.weights, options.held_force)
+        corrected = CorrectedSystem(
+            ctx.system, correction.weights, options.held_force, correction.log_scales
+        )
         return LearnedModel(
             ResidualFrame.for_system(corrected, options.residual_moments),
             corrected,
-            arrays={"correction_weights": correction.weights},
+            arrays={
+                "correction_weights": correction.weights,
+                "correction_log_scales": correction.log_scales,
+            },
             metrics={"correction": correction._asdict()},
         )
 
@@ -78,7 +89,7 @@ class Residual:
         ctx.reporter.update(WARM_PART)
         warm = lbfgs_search(ctx, learned.model, gp.dynamics, start, index)
         options = ctx.config.options
-        if options.correction != "force" or not options.replan:
+        if options.correction == "none" or not options.replan:
             return Improvement(warm)
         warm_seconds = time.perf_counter() - clock
         replanned = replan(ctx, learned, gp.dynamics, warm, index)
