@@ -1,0 +1,97 @@
+"""``residual`` with ``correction = "parameters"``: the simplified model's masses and lengths
+refitted with the force (:mod:`simpilco.learners.correction`), judged against the real
+system's own parameters."""
+
+from __future__ import annotations
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from tiny_budgets import TINY_RESIDUAL
+
+from simpilco.errors import ConfigError
+from simpilco.learners import learn
+from simpilco.learners.correction import CorrectedSystem, fit_correction
+from simpilco.systems import CalibratableSystem, get_system
+
+
+def _random_rollouts(system, n: int, seed: int):
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(n):
+        r = system.real_rollout(lambda _x: rng.uniform(-system.u_max, system.u_max, 1), seed=k)
+        out.append((r.states, r.controls))
+    return out
+
+
+def _error_spread(corrected: CorrectedSystem, trajectory) -> np.ndarray:
+    states, controls = trajectory
+    predicted = jax.vmap(corrected.simplified_step)(jnp.asarray(states[:-1]), jnp.asarray(controls))
+    return np.std(states[1:] - np.asarray(predicted), axis=0)
+
+
+def test_calibration_recovers_the_real_masses_and_length():
+    """On ``cartpole-mismatch/k25`` the simplified model has the masses 0.65 and 0.375 kg and
+    the length 0.625 m, the real system 0.5 each: fitted to one rollout, the scales come
+    within 10 % of the real values, and on another rollout the pole's errors shrink well
+    below those of the force alone, which cannot express them."""
+    system = get_system("cartpole-mismatch/k25")
+    assert isinstance(system, CalibratableSystem)
+    assert system.scale_values != tuple(getattr(system.config, n) for n in system.scale_parameters)
+    fit, held_out = _random_rollouts(system, 2, seed=3)
+    calibrated = fit_correction(system, [fit], calibrate=True)
+    for name, value in calibrated.parameters:
+        assert value == pytest.approx(getattr(system.config, name), rel=0.1), name
+    force_only = fit_correction(system, [fit])
+    assert force_only.parameters == () and force_only.log_scales.shape == (0,)
+    with_scales = _error_spread(
+        CorrectedSystem(system, calibrated.weights, log_scales=calibrated.log_scales), held_out
+    )
+    without = _error_spread(CorrectedSystem(system, force_only.weights), held_out)
+    dtheta = 2
+    assert with_scales[dtheta] < 0.5 * without[dtheta]
+
+
+def test_zero_scales_are_the_simplified_model_and_a_scale_multiplies_its_parameter():
+    system = get_system("cartpole-mismatch/k25")
+    weights = np.random.default_rng(0).normal(scale=0.1, size=(7, 1))
+    x, u = jnp.array([0.3, -0.2, 1.0, 2.0]), jnp.array([3.0])
+    np.testing.assert_array_equal(
+        CorrectedSystem(system, weights, log_scales=np.zeros(3)).simplified_step(x, u),
+        CorrectedSystem(system, weights).simplified_step(x, u),
+    )
+    doubled = system.rescaled_model(jnp.array([0.0, 0.0, np.log(2.0)])).params
+    assert float(doubled.l) == pytest.approx(2 * system.model.params.l)
+    assert float(doubled.m_cart) == pytest.approx(system.model.params.m_cart)
+
+
+def test_a_system_without_physical_scales_is_refused_before_any_rollout(tmp_path):
+    user = get_system("mountain-car")
+    assert not isinstance(user, CalibratableSystem)
+    with pytest.raises(ConfigError, match="declares none"):
+        fit_correction(user, _random_rollouts(user, 1, seed=0), calibrate=True)
+    out = tmp_path / "run"
+    with pytest.raises(ConfigError, match="correction = 'parameters'"):
+        learn("mountain-car", "residual", 0, out, quiet=True, correction="parameters")
+    assert not list(out.glob("rollouts/*"))
+
+
+def test_a_calibrated_run_records_the_scales_it_ran(tmp_path):
+    out = tmp_path / "run"
+    options = {**TINY_RESIDUAL, "confirm_rollouts": 1, "max_rollouts": 2}
+    learn("pendulum-mismatch/k100", "residual", 0, out, correction="parameters", **options)
+    line = json.loads((out / "metrics.jsonl").read_text().splitlines()[1])
+    names = [name for name, _ in line["correction"]["parameters"]]
+    assert names == ["m", "l"]
+    system = get_system("pendulum-mismatch/k100")
+    with np.load(out / "policies" / "policy_001.npz") as stored:
+        np.testing.assert_allclose(
+            stored["correction_log_scales"], line["correction"]["log_scales"]
+        )
+        corrected = CorrectedSystem.from_arrays(system, stored)
+    fitted = dict(line["correction"]["parameters"])
+    rescaled = system.rescaled_model(corrected.log_scales).params
+    assert float(rescaled.l) == pytest.approx(fitted["l"])
