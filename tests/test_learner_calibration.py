@@ -43,6 +43,7 @@ def test_calibration_recovers_the_real_masses_and_length():
     assert system.scale_values != tuple(getattr(system.config, n) for n in system.scale_parameters)
     fit, held_out = _random_rollouts(system, 2, seed=3)
     calibrated = fit_correction(system, [fit], calibrate=True)
+    assert [name for name, _ in calibrated.parameters] == ["m_cart", "m_pole", "l"]
     for name, value in calibrated.parameters:
         assert value == pytest.approx(getattr(system.config, name), rel=0.1), name
     force_only = fit_correction(system, [fit])
@@ -59,9 +60,10 @@ def test_zero_scales_are_the_simplified_model_and_a_scale_multiplies_its_paramet
     system = get_system("cartpole-mismatch/k25")
     weights = np.random.default_rng(0).normal(scale=0.1, size=(7, 1))
     x, u = jnp.array([0.3, -0.2, 1.0, 2.0]), jnp.array([3.0])
-    np.testing.assert_array_equal(
+    np.testing.assert_allclose(  # equal up to rounding: the scaled parameters are traced
         CorrectedSystem(system, weights, log_scales=np.zeros(3)).simplified_step(x, u),
         CorrectedSystem(system, weights).simplified_step(x, u),
+        rtol=1e-14,
     )
     doubled = system.rescaled_model(jnp.array([0.0, 0.0, np.log(2.0)])).params
     assert float(doubled.l) == pytest.approx(2 * system.model.params.l)
