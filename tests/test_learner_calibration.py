@@ -5,6 +5,7 @@ system's own parameters."""
 from __future__ import annotations
 
 import json
+from types import SimpleNamespace
 
 import jax
 import jax.numpy as jnp
@@ -13,8 +14,9 @@ import pytest
 from tiny_budgets import TINY_RESIDUAL
 
 from simpilco.errors import ConfigError
-from simpilco.learners import learn
+from simpilco.learners import LearnerConfig, learn
 from simpilco.learners.correction import CorrectedSystem, fit_correction
+from simpilco.learners.strategies.residual import Residual
 from simpilco.systems import CalibratableSystem, get_system
 
 
@@ -81,6 +83,26 @@ def test_a_system_without_physical_scales_is_refused_before_any_rollout(tmp_path
     assert not list(out.glob("rollouts/*"))
 
 
+def test_the_residual_model_carries_the_scales_it_fitted_into_its_records():
+    system = get_system("cartpole-mismatch/k25")
+    config = LearnerConfig.build(learner="residual", correction="parameters")
+    records = [SimpleNamespace(trajectory=t) for t in _random_rollouts(system, 1, seed=5)]
+    learned = Residual().learn_model(SimpleNamespace(config=config, system=system), None, records)
+    correction = learned.metrics["correction"]
+    assert [name for name, _ in correction["parameters"]] == ["m_cart", "m_pole", "l"]
+    np.testing.assert_array_equal(learned.arrays["correction_log_scales"], correction["log_scales"])
+    stored = CorrectedSystem.from_arrays(system, learned.arrays)
+    x, u = jnp.array([0.1, 0.5, -2.0, 3.0]), jnp.array([4.0])
+    np.testing.assert_array_equal(
+        stored.simplified_step(x, u), learned.system.simplified_step(x, u)
+    )
+    without = CorrectedSystem.from_arrays(
+        system, {"correction_weights": learned.arrays["correction_weights"]}
+    )
+    assert not np.allclose(without.simplified_step(x, u), stored.simplified_step(x, u))
+
+
+@pytest.mark.slow
 def test_a_calibrated_run_records_the_scales_it_ran(tmp_path):
     out = tmp_path / "run"
     options = {**TINY_RESIDUAL, "confirm_rollouts": 1, "max_rollouts": 2}
