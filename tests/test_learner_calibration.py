@@ -11,6 +11,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from random_pushes import random_rollouts
 from tiny_budgets import TINY_RESIDUAL
 
 from simpilco.errors import ConfigError
@@ -18,15 +19,6 @@ from simpilco.learners import LearnerConfig, learn
 from simpilco.learners.correction import CorrectedSystem, fit_correction
 from simpilco.learners.strategies.residual import Residual
 from simpilco.systems import CalibratableSystem, get_system
-
-
-def _random_rollouts(system, n: int, seed: int):
-    rng = np.random.default_rng(seed)
-    out = []
-    for k in range(n):
-        r = system.real_rollout(lambda _x: rng.uniform(-system.u_max, system.u_max, 1), seed=k)
-        out.append((r.states, r.controls))
-    return out
 
 
 def _error_spread(corrected: CorrectedSystem, trajectory) -> np.ndarray:
@@ -43,7 +35,7 @@ def test_calibration_recovers_the_real_masses_and_length():
     system = get_system("cartpole-mismatch/k25")
     assert isinstance(system, CalibratableSystem)
     assert system.scale_values != tuple(getattr(system.config, n) for n in system.scale_parameters)
-    fit, held_out = _random_rollouts(system, 2, seed=3)
+    fit, held_out = random_rollouts(system, 2, seed=3)
     calibrated = fit_correction(system, [fit], calibrate=True)
     assert [name for name, _ in calibrated.parameters] == ["m_cart", "m_pole", "l"]
     for name, value in calibrated.parameters:
@@ -76,7 +68,7 @@ def test_a_system_without_physical_scales_is_refused_before_any_rollout(tmp_path
     user = get_system("mountain-car")
     assert not isinstance(user, CalibratableSystem)
     with pytest.raises(ConfigError, match="declares none"):
-        fit_correction(user, _random_rollouts(user, 1, seed=0), calibrate=True)
+        fit_correction(user, random_rollouts(user, 1, seed=0), calibrate=True)
     out = tmp_path / "run"
     with pytest.raises(ConfigError, match="correction = 'parameters'"):
         learn("mountain-car", "residual", 0, out, quiet=True, correction="parameters")
@@ -86,7 +78,7 @@ def test_a_system_without_physical_scales_is_refused_before_any_rollout(tmp_path
 def test_the_residual_model_carries_the_scales_it_fitted_into_its_records():
     system = get_system("cartpole-mismatch/k25")
     config = LearnerConfig.build(learner="residual", correction="parameters")
-    records = [SimpleNamespace(trajectory=t) for t in _random_rollouts(system, 1, seed=5)]
+    records = [SimpleNamespace(trajectory=t) for t in random_rollouts(system, 1, seed=5)]
     learned = Residual().learn_model(SimpleNamespace(config=config, system=system), None, records)
     correction = learned.metrics["correction"]
     assert [name for name, _ in correction["parameters"]] == ["m_cart", "m_pole", "l"]

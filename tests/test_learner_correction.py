@@ -10,6 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from random_pushes import random_rollouts
 from tiny_budgets import TINY_RESIDUAL
 
 from simpilco.errors import ConfigError
@@ -21,15 +22,6 @@ from simpilco.systems import LearningSystem, get_system
 
 # Basis b(x, u) of the cart-pole: [x_c, dx_c, dtheta, u, sin theta, cos theta, 1].
 CART_POSITION, CART_VELOCITY = 0, 1
-
-
-def _random_rollouts(system, n: int, seed: int):
-    rng = np.random.default_rng(seed)
-    out = []
-    for k in range(n):
-        r = system.real_rollout(lambda _x: rng.uniform(-system.u_max, system.u_max, 1), seed=k)
-        out.append((r.states, r.controls))
-    return out
 
 
 def _constant(value):
@@ -83,7 +75,7 @@ def test_fit_recovers_the_band_stiffness_and_explains_the_errors():
     are at least 5 times smaller in the cart's velocity and the pole's."""
     for name, k in (("cartpole-band/k25", 25.0), ("cartpole-band/k50", 50.0)):
         system = get_system(name)
-        fit = fit_correction(system, _random_rollouts(system, 2, seed=1))
+        fit = fit_correction(system, random_rollouts(system, 2, seed=1))
         assert fit.weights.shape == (7, 1)
         assert fit.weights[CART_POSITION, 0] == pytest.approx(-k, rel=0.1)
         assert np.all(fit.error_std_after[1:3] < fit.error_std_before[1:3] / 5.0)
@@ -118,7 +110,7 @@ def test_fit_on_an_exact_simplified_model_is_close_to_no_force():
     up to measurement noise, so the force is small next to a band's (25 N/m at
     0.5 m: 12.5 N) and the errors barely change."""
     system = get_system("cartpole")
-    data = _random_rollouts(system, 2, seed=2)
+    data = random_rollouts(system, 2, seed=2)
     fit = fit_correction(system, data)
     states = np.concatenate([s[:-1] for s, _ in data])
     controls = np.concatenate([c for _, c in data])

@@ -52,8 +52,8 @@ MOMENT_METHODS = ("linearise", "unscented")
 (:mod:`simpilco.engine.residual`)."""
 
 CORRECTIONS = ("force", "parameters", "none")
-"""``residual``'s model corrections: a fitted force (:mod:`simpilco.learners.correction`)
-or none."""
+"""``residual``'s model corrections: a fitted force (:mod:`simpilco.learners.correction`),
+the force with the simplified model's masses and lengths refitted, or none."""
 
 REPLAN_SELECTIONS = ("predicted", "sampled")
 """How ``residual``'s replanned search picks the policy to run."""
