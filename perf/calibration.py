@@ -16,7 +16,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import jax
@@ -25,12 +24,8 @@ import numpy as np
 from _output import print_results
 
 from simpilco.learners.correction import CorrectedSystem, fit_correction
+from simpilco.runs import read_run
 from simpilco.systems import get_system
-
-
-def _trajectory(run: Path, index: int) -> tuple[np.ndarray, np.ndarray]:
-    with np.load(run / "rollouts" / f"rollout_{index:03d}.npz") as stored:
-        return stored["states"], stored["controls"]
 
 
 def _spread(step, trajectory) -> list[float]:
@@ -41,9 +36,9 @@ def _spread(step, trajectory) -> list[float]:
 
 def compare(run: Path) -> dict:
     """Error spreads on the second rollout of fits to the first, and the scales found."""
-    learner = json.loads((run / "config.json").read_text())["learner"]
-    system = get_system(learner["system"], **learner.get("system_overrides", {}))
-    fitted_on, judged_on = _trajectory(run, 0), _trajectory(run, 1)
+    record = read_run(run)
+    system = get_system(record.learner["system"], **record.learner.get("system_overrides", {}))
+    fitted_on, judged_on = (r.trajectory for r in record.rollouts()[:2])
     force = fit_correction(system, [fitted_on])
     both = fit_correction(system, [fitted_on], calibrate=True)
     return {

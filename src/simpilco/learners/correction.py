@@ -154,7 +154,7 @@ def _basis(x, u, angles):
     return jnp.concatenate([phi, jnp.ones(1, dtype=phi.dtype)])
 
 
-def corrected_step(system, weights, x, u, held: bool = False, extra=None, log_scales=None):
+def corrected_step(system, weights, x, u, held: bool = False, extra=None, log_scales=()):
     """``f_W(x, u)`` of the module docstring (pure JAX); ``held``: the force of ``(x, u)``
     held over the period (the model of version 0.1.0's first ``residual`` runs);
     ``extra(x, u)``, if given, a further force added to the fitted one; ``log_scales``
@@ -174,7 +174,7 @@ def corrected_step(system, weights, x, u, held: bool = False, extra=None, log_sc
             return start
 
     step = system.simplified_step_forced
-    if log_scales is not None and jnp.shape(log_scales)[0]:
+    if jnp.size(log_scales):
         step = system.rescaled_model(log_scales).step_forced
     if extra is None:
         return step(x, u, force)
