@@ -174,7 +174,7 @@ def corrected_step(system, weights, x, u, held: bool = False, extra=None, log_sc
             return start
 
     step = system.simplified_step_forced
-    if jnp.size(log_scales):
+    if np.size(log_scales):  # static: an empty array means the model's own scales
         step = system.rescaled_model(log_scales).step_forced
     if extra is None:
         return step(x, u, force)
