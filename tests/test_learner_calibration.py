@@ -72,7 +72,7 @@ def test_a_system_without_physical_scales_is_refused_before_any_rollout(tmp_path
     out = tmp_path / "run"
     with pytest.raises(ConfigError, match="correction = 'parameters'"):
         learn("mountain-car", "residual", 0, out, quiet=True, correction="parameters")
-    assert not list(out.glob("rollouts/*"))
+    assert not out.exists()  # no run directory: nothing to clean up or to resume
 
 
 def test_the_residual_model_carries_the_scales_it_fitted_into_its_records():

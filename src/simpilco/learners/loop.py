@@ -82,7 +82,14 @@ def resolve_defaults(config: LearnerConfig, system: LearningSystem) -> LearnerCo
     """``config`` as it will run on ``system``, so that a run directory records what ran
     even if the defaults change later: the 0-means-default fields (``n_centres``,
     ``policy_iterations``) replaced by the values they stand for, and a CMA-ES search
-    asked to anchor at the goal made plain on a system without a goal state."""
+    asked to anchor at the goal made plain on a system without a goal state.
+
+    Raises:
+        ConfigError: the learner's options cannot run on ``system``
+            (:meth:`~simpilco.learners.strategies.protocol.Learner.check`).
+    """
+    learner = strategy(config.learner)
+    learner.check(config, system)
     options = config.options
     searches = {
         f.name: value.for_system(system.goal_state)
@@ -91,7 +98,7 @@ def resolve_defaults(config: LearnerConfig, system: LearningSystem) -> LearnerCo
     }
     return dataclasses.replace(
         config,
-        n_centres=config.n_centres or strategy(config.learner).default_centres(system),
+        n_centres=config.n_centres or learner.default_centres(system),
         policy_iterations=config.policy_iterations or default_policy_iterations(system),
         options=dataclasses.replace(options, **searches),
     )

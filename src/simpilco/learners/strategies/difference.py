@@ -50,6 +50,9 @@ class Difference:
         """20 centres: with 100, ``cartpole-band/k25`` succeeded in 0 of 2 seeds, as with 20."""
         return 20
 
+    def check(self, config: LearnerConfig, system) -> None:
+        """Every option of this learner runs on every system."""
+
     def first_policy(self, ctx: LearningContext) -> FirstPolicy:
         """CMA-ES on the simplified model, refined under the linearised propagation."""
         return cma_first_policy(ctx, ctx.config.options.cma, "linearise")

@@ -37,6 +37,9 @@ class Pilco:
         """
         return 100 if system.state_dim == 4 else 20
 
+    def check(self, config: LearnerConfig, system) -> None:
+        """Every option of this learner runs on every system."""
+
     def first_policy(self, ctx: LearningContext) -> FirstPolicy:
         """PILCO's initialisation: centres drawn from the initial distribution."""
         system = ctx.system

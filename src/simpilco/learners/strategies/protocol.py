@@ -117,6 +117,11 @@ class Learner(Protocol):
         """RBF centres of the policy when the configuration leaves them at 0."""
         ...
 
+    def check(self, config: LearnerConfig, system: LearningSystem) -> None:
+        """Raise :class:`~simpilco.errors.ConfigError` if ``config`` cannot run on
+        ``system``; called before the run directory is created."""
+        ...
+
     def first_policy(self, ctx: LearningContext) -> FirstPolicy:
         """The first policy (searched once, then read back from the run directory)."""
         ...

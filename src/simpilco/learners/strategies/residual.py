@@ -49,11 +49,14 @@ class Residual:
         (seeds 0, 1) 2 of 2 succeeded with 100, 1 of 2 with 20."""
         return 100 if system.state_dim == 4 else 20
 
+    def check(self, config: LearnerConfig, system) -> None:
+        """``correction = "parameters"`` needs a system that names its masses and lengths."""
+        if config.options.correction == "parameters":
+            scale_names(system)
+
     def first_policy(self, ctx: LearningContext) -> FirstPolicy:
         """CMA-ES on the simplified model, refined under the residual model's propagation."""
         options = ctx.config.options
-        if options.correction == "parameters":
-            scale_names(ctx.system)  # before any real rollout: a clear error if it has none
         return cma_first_policy(ctx, options.cma, options.residual_moments)
 
     def learn_model(self, ctx: LearningContext, first: FirstPolicy, records) -> LearnedModel:
