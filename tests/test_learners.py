@@ -462,6 +462,31 @@ def test_the_options_offer_exactly_the_engines_moment_methods():
     assert MOMENT_METHODS == METHODS
 
 
+def test_every_registered_learner_provides_the_whole_protocol():
+    """Each learner defines every member of ``Learner`` with the protocol's parameters: the
+    loop calls them by name, so one missing would fail only when a run reaches it."""
+    import inspect
+
+    from simpilco.learners.options import LEARNERS
+    from simpilco.learners.strategies import STRATEGIES, Learner
+
+    assert sorted(STRATEGIES) == sorted(LEARNERS)
+    members = {
+        name: member
+        for name, member in vars(Learner).items()
+        if not name.startswith("_") and callable(member)
+    }
+    assert {"check", "first_policy", "learn_model", "improve"} <= set(members)
+    for name, learner in STRATEGIES.items():
+        assert learner.name == name and learner.first_stage
+        for member, declared in members.items():
+            defined = getattr(type(learner), member, None)
+            assert defined is not None, f"{name} lacks {member}"
+            assert list(inspect.signature(defined).parameters) == list(
+                inspect.signature(declared).parameters
+            ), f"{name}.{member}"
+
+
 def test_residual_moments_must_be_a_known_method():
     with pytest.raises(ConfigError, match="residual_moments must be one of linearise, unscented"):
         LearnerConfig.build(learner="residual", residual_moments="sigma-points")
