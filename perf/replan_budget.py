@@ -7,8 +7,11 @@ On that model it runs the anchored search
 (:func:`~simpilco.learners.anchored_search.anchored_cma`) once per
 ``--budgets`` entry, ``GENERATIONS[xRUNS]`` (``300x3``: 300 generations over
 3 runs, the default replan), one after the other in this process, and
-reports each search's simplified-model cost from the mean start, its
-generations and its seconds (the first entry includes the compilation).
+reports each search's corrected-model cost from the mean start, its mean cost
+over the 100 initial states the iteration's sampled choice drew
+(``fresh_cost``) and the share of those whose rollout passes the success test
+(``success_share``), its generations and its seconds (the first entry
+includes the compilation).
 
 Usage::
 
@@ -28,9 +31,12 @@ from _output import print_results
 
 import simpilco.engine  # noqa: F401  (float64)
 from simpilco.engine import RBFPolicy
+from simpilco.engine.residual import simplified_model
 from simpilco.learners.anchored_search import anchored_cma
 from simpilco.learners.context import derived_seed
 from simpilco.learners.correction import CorrectedSystem
+from simpilco.learners.initial_policy import rollouts_succeed, sampled_costs
+from simpilco.learners.replan import SAMPLED_STARTS
 from simpilco.systems import get_system
 
 
@@ -47,6 +53,9 @@ def main() -> None:
         centres = saved["centres"].shape[0]
     policy = RBFPolicy.for_system(system, centres)
     seed = derived_seed(learner["seed"], 1, "cma")
+    draws = np.random.default_rng(derived_seed(learner["seed"], 1, "sampled"))
+    starts = corrected.sample_initial_states(draws, SAMPLED_STARTS)
+    model = simplified_model(corrected.simplified_step)
     searches = []
     for budget in args.budgets.split(","):
         generations, _, runs = budget.partition("x")
@@ -64,6 +73,10 @@ def main() -> None:
             {
                 "budget": budget,
                 "cost": found.cost,
+                "fresh_cost": float(sampled_costs(model, system, policy, found.theta, starts)[0]),
+                "success_share": float(
+                    np.mean(rollouts_succeed(model, system, policy, found.theta, starts))
+                ),
                 "generations": found.generations,
                 "seconds": time.perf_counter() - clock,
             }
