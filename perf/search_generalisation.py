@@ -2,9 +2,10 @@
 
 Each learned iteration's CMA-ES search on the corrected model ``f_W``
 minimises the mean cost over 16 fixed initial states (the mean of the
-initial distribution and 15 draws; ``fitted`` here, the starts drawn again
-from the search's seed as it draws them) and records ``cma_cost``, the cost of
-its policy's rollout from the mean alone (``metrics.jsonl``). The sampled choice
+initial distribution and 15 draws; ``fitted`` here, drawn again from the
+search's seed by :func:`~simpilco.learners.anchored_search.search_draws`) and
+records ``cma_cost``, the cost of its policy's rollout from the mean alone
+(``metrics.jsonl``). The sampled choice
 then scores the same policy over 100 other draws of the initial state, on
 ``f_W`` plus the GP's mean (``sampled_costs["cma"]``). This script scores it a
 third way, on ``f_W`` alone from the choice's 100 starts (drawn from the same
@@ -37,7 +38,7 @@ from _output import print_results
 from _replay import residual_run
 
 from simpilco.engine.residual import simplified_model
-from simpilco.learners.anchored_search import _GoalFit, _spread_std  # the search's draws
+from simpilco.learners.anchored_search import search_draws
 from simpilco.learners.correction import CorrectedSystem
 from simpilco.learners.initial_policy import rollouts_succeed, sampled_costs
 from simpilco.learners.progress import Reporter
@@ -55,9 +56,7 @@ def iteration_scores(ctx, index: int, line: dict) -> dict:
     )
     alone = simplified_model(corrected.simplified_step)
     replan = line["replan"]
-    rng = np.random.default_rng(ctx.seed(index, "cma"))
-    _GoalFit(corrected, rng), _spread_std(corrected, rng)  # what the search draws first
-    fitted = np.vstack([corrected.init_mean, corrected.sample_initial_states(rng, 15)])
+    fitted = search_draws(corrected, ctx.seed(index, "cma")).starts
     from_mean = float(sampled_costs(alone, system, ctx.policy, flat, fitted[:1])[0])
     if not np.isclose(from_mean, replan["cma_cost"], rtol=1e-9):  # the model rebuilt is the run's
         raise SystemExit(

@@ -28,6 +28,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from functools import partial
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -49,7 +50,7 @@ from simpilco.learners.optimisers import cmaes
 from simpilco.learners.residual import batched_step
 from simpilco.systems.integrate import open_loop_trajectory
 
-__all__ = ["anchored_cma"]
+__all__ = ["SearchDraws", "anchored_cma", "search_draws"]
 
 _LQR_R = 0.1
 """Control weight of the goal LQR (the state weight is the cost's Hessian)."""
@@ -135,6 +136,34 @@ def _spread_std(system, rng: np.random.Generator) -> np.ndarray:
     return xs.reshape(-1, D).std(0)
 
 
+class SearchDraws(NamedTuple):
+    """What the anchored search draws before its CMA-ES runs, in the order it draws them.
+
+    Attributes:
+        rng: the generator, advanced past these draws (the search goes on with it).
+        fit: the goal's LQR and the states the goal centres fit.
+        spread: per-coordinate spread of random-control simplified rollouts.
+        starts: ``(n_starts, D)`` initial states the cost is averaged over: the mean, then draws.
+        checks: ``(n_check + 1, D)`` held-out initial states of the success check.
+    """
+
+    rng: np.random.Generator
+    fit: _GoalFit
+    spread: np.ndarray
+    starts: np.ndarray
+    checks: np.ndarray
+
+
+def search_draws(system, seed: int, n_starts: int = 16, n_check: int = 20) -> SearchDraws:
+    """The draws of :func:`anchored_cma` with ``seed`` on ``system``, before its runs."""
+    rng = np.random.default_rng(seed)
+    fit = _GoalFit(system, rng)
+    spread = _spread_std(system, rng)
+    starts = np.vstack([system.init_mean, system.sample_initial_states(rng, n_starts - 1)])
+    checks = np.vstack([system.init_mean, system.sample_initial_states(rng, n_check)])
+    return SearchDraws(rng, fit, spread, starts, checks)
+
+
 def _kernel(a: np.ndarray, b: np.ndarray, ls: np.ndarray) -> np.ndarray:
     """The RBF policy's kernel ``sf^2 exp(-|(a_i - b_j) / ls|^2 / 2)`` between feature rows."""
     return RBF_SIGNAL_STD**2 * np.exp(-0.5 * (((a[:, None] - b[None]) / ls) ** 2).sum(-1))
@@ -190,16 +219,14 @@ def anchored_cma(
     states, then has the lowest cost.
     """
     started = time.perf_counter()
-    rng = np.random.default_rng(seed)
     D, F, M = system.state_dim, system.control_dim, policy.n_centres
     n_goal = M // 2
     n_spread = M - n_goal
     if n_goal < 1:
         raise ValueError("the anchored search needs at least 2 policy centres")
+    rng, fit, spread, starts, checks = search_draws(system, seed, n_starts, n_check)
     angles = tuple(system.angle_indices)
     plain = [i for i in range(D) if i not in angles]
-    fit = _GoalFit(system, rng)
-    spread = _spread_std(system, rng)
     ls = np.concatenate([spread[plain], np.full(2 * len(angles), _ANGLE_LENGTHSCALE)])
     goal_features = np.asarray(features(jnp.asarray(fit.goal), angles))
 
@@ -216,8 +243,6 @@ def anchored_cma(
         C = np.asarray(features(jnp.asarray(np.vstack([near, chosen[:n_spread]])), angles))
         return _anchoring(fit, C, ls, n_goal, F)
 
-    starts = np.vstack([system.init_mean, system.sample_initial_states(rng, n_starts - 1)])
-    checks = np.vstack([system.init_mean, system.sample_initial_states(rng, n_check)])
     model = simplified_model(system.simplified_step)
 
     best_key, best_flat = None, None
