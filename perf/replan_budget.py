@@ -22,7 +22,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -32,6 +31,7 @@ from _output import print_results
 import simpilco.engine  # noqa: F401  (float64)
 from simpilco.engine import RBFPolicy
 from simpilco.engine.residual import simplified_model
+from simpilco.learners import open_run
 from simpilco.learners.anchored_search import anchored_cma
 from simpilco.learners.context import derived_seed
 from simpilco.learners.correction import CorrectedSystem
@@ -45,15 +45,14 @@ def main() -> None:
     parser.add_argument("run_dir", type=Path)
     parser.add_argument("--budgets", default="900x3,300x3,300x1,150x1")
     args = parser.parse_args()
-    config = json.loads((args.run_dir / "config.json").read_text())
-    learner = config["learner"]
-    system = get_system(learner["system"], **learner.get("system_overrides", {}))
-    with np.load(args.run_dir / "policies" / "policy_001.npz") as saved:
-        corrected = CorrectedSystem.from_arrays(system, saved, learner.get("held_force", False))
-        centres = saved["centres"].shape[0]
-    policy = RBFPolicy.for_system(system, centres)
-    seed = derived_seed(learner["seed"], 1, "cma")
-    draws = np.random.default_rng(derived_seed(learner["seed"], 1, "sampled"))
+    run = open_run(args.run_dir)
+    config, options = run.config, run.config.options
+    system = get_system(config.system, **config.system_overrides)
+    saved = run.load_arrays("policies/policy_001.npz")
+    corrected = CorrectedSystem.from_arrays(system, saved, options.held_force)
+    policy = RBFPolicy.for_system(system, saved["centres"].shape[0])
+    seed = derived_seed(config.seed, 1, "cma")
+    draws = np.random.default_rng(derived_seed(config.seed, 1, "sampled"))
     starts = corrected.sample_initial_states(draws, SAMPLED_STARTS)
     model = simplified_model(corrected.simplified_step)
     searches = []
@@ -64,8 +63,8 @@ def main() -> None:
             corrected,
             policy,
             seed=seed,
-            sigma=learner.get("cma_sigma", 1.0),
-            popsize=learner.get("cma_popsize", 40),
+            sigma=options.cma.sigma,
+            popsize=options.cma.popsize,
             generations=int(generations),
             runs=int(runs or 3),
         )
