@@ -13,7 +13,7 @@ from simpilco.engine import (
     evaluate_policy,
     simplified_model,
 )
-from simpilco.learners.anchored_search import anchored_cma
+from simpilco.learners.anchored_search import anchored_cma, search_draws
 from simpilco.learners.initial_policy import (
     plain_cma,
     rollouts_succeed,
@@ -58,6 +58,26 @@ def _assert_balances(system, policy, theta):
 def test_anchored_policy_balances_from_near_the_goal(anchored):
     system, policy, found = anchored
     _assert_balances(system, policy, found.theta)
+
+
+def test_the_anchored_search_keeps_the_runs_it_did_not_choose(anchored):
+    """The chosen run is the first by the search's rule (swings up from the mean, then from
+    most held-out starts, then the lowest cost over its starts); the other run is kept."""
+    system, policy, found = anchored
+    (other,) = found.others
+    assert not np.array_equal(other, found.theta)
+    draws = search_draws(system, 3)
+    model = simplified_model(system.simplified_step)
+
+    def rank(flat):
+        ok = rollouts_succeed(model, system, policy, flat, draws.checks)
+        return (
+            not ok[0],
+            -float(np.mean(ok[1:])),
+            sampled_costs(model, system, policy, flat, draws.starts)[0],
+        )
+
+    assert rank(found.theta) <= rank(other)
 
 
 def test_anchored_policy_is_near_zero_at_the_goal(anchored):

@@ -360,6 +360,37 @@ def test_sampled_replan_runs_the_candidate_with_the_lowest_sampled_cost(tiny_run
         assert float(z["predicted_J"]) == replan["J_chosen"]
 
 
+def test_continuing_every_run_offers_each_runs_candidates_and_replays_so(tiny_run, tmp_path):
+    """With ``replan_continue = "every"`` each of the replan's 3 CMA-ES runs offers its policy
+    and its continuation, the checked run's first and as in the default run;
+    perf/continue_every_run.py, replayed on the default run, finds the same candidates."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "perf"))
+    from _replay import iterations, residual_run
+    from continue_every_run import every_run
+
+    from simpilco.learners.progress import Reporter
+
+    default, default_lines = tiny_run
+    out = tmp_path / "every"
+    learn("pendulum-spring/k100", "residual", 0, out, **{**_TINY_RUN, "replan_continue": "every"})
+    replan = json.loads((out / "metrics.jsonl").read_text().splitlines()[1])["replan"]
+    costs = replan["sampled_costs"]
+    stages = ["cma", *(f"continuation_{s:g}" for s in CONTINUATION_SCALES)]
+    names = [f"{stage}{run}" for run in ("", "_run2", "_run3") for stage in stages]
+    assert list(costs) == [*names, "replan", "warm"]
+    assert replan["chosen"] == min(costs, key=costs.get)
+    recorded = default_lines[1]["replan"]["sampled_costs"]
+    assert {k: costs[k] for k in recorded} == pytest.approx(recorded, rel=1e-9)
+    with residual_run(Path(default.run_dir), Reporter(quiet=True)) as ctx:
+        (it,) = iterations(ctx, [1])
+        entry = every_run(ctx, it, real_rollouts=2)
+    assert entry["candidates"] == len(costs)
+    assert entry["every"]["sampled"] == pytest.approx(min(costs.values()), abs=1e-3)
+    assert entry["chosen"]["sampled"] == pytest.approx(min(recorded.values()), abs=1e-3)
+
+
 def test_correction_options_are_checked_and_older_runs_keep_their_model():
     with pytest.raises(ConfigError, match="replan_select must be one of predicted, sampled"):
         LearnerConfig.build(learner="residual", replan_select="best")
@@ -383,6 +414,9 @@ def test_correction_options_are_checked_and_older_runs_keep_their_model():
     assert not default.held_force
     assert default.replan_select == "sampled"
     assert default.noisy_observations
+    assert default.replan_continue == "chosen"
+    with pytest.raises(ConfigError, match="replan_continue must be one of chosen, every"):
+        LearnerConfig.build(learner="residual", replan_continue="all")
     with pytest.raises(ConfigError, match="noisy_observations must be true or false"):
         LearnerConfig.build(learner="residual", noisy_observations="maybe")
 

@@ -25,6 +25,7 @@ so a candidate ``t_s`` determines the whole policy.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from functools import partial
@@ -216,7 +217,8 @@ def anchored_cma(
     initial distribution), from spread targets ``t_s ~ N(0, I)``. The result
     is the run whose policy passes ``system.is_success`` on the simplified
     model from the mean, then from most of ``n_check`` held-out initial
-    states, then has the lowest cost.
+    states, then has the lowest cost; the other runs' policies are its
+    ``others``.
     """
     started = time.perf_counter()
     D, F, M = system.state_dim, system.control_dim, policy.n_centres
@@ -245,7 +247,7 @@ def anchored_cma(
 
     model = simplified_model(system.simplified_step)
 
-    best_key, best_flat = None, None
+    keys, flats = [], []
     used = evaluations = 0
     for run in range(runs):
         assemble = structure()
@@ -265,7 +267,8 @@ def anchored_cma(
         evaluations += result.evaluations
         flat = assemble(result.x[None])[0]
         ok = rollouts_succeed(model, system, policy, flat, checks)
-        key = (not ok[0], -float(np.mean(ok[1:])), result.value)
-        if best_key is None or key < best_key:
-            best_key, best_flat = key, flat
-    return finish_search(system, policy, best_flat, started, used, evaluations, runs)
+        keys.append((not ok[0], -float(np.mean(ok[1:])), result.value))
+        flats.append(flat)
+    best = min(range(len(keys)), key=keys.__getitem__)
+    found = finish_search(system, policy, flats[best], started, used, evaluations, runs)
+    return dataclasses.replace(found, others=tuple(flats[:best] + flats[best + 1 :]))

@@ -152,6 +152,7 @@ ADDED_LATER: dict[str, Any] = {
     "replan_select": "predicted",
     "replan_generations": 0,
     "noisy_observations": False,
+    "replan_continue": "chosen",
 }
 """``residual`` options added after its first runs, with the value that means "as
 before" (an older ``config.json`` without them resumes as it was made)."""

@@ -57,6 +57,8 @@ class InitialPolicy:
         generations, evaluations: CMA-ES effort, over all runs.
         runs: independent CMA-ES runs made.
         seconds: wall time.
+        others: flat parameters of the runs not chosen, in the order they ran (the anchored
+            search; empty for one run).
     """
 
     theta: np.ndarray
@@ -67,6 +69,7 @@ class InitialPolicy:
     evaluations: int
     runs: int
     seconds: float
+    others: tuple[np.ndarray, ...] = ()
 
 
 def simplified_rollout(system, policy: RBFPolicy, params: RBFParams, x0):

@@ -38,6 +38,7 @@ __all__ = [
     "MOMENT_METHODS",
     "OptionSpec",
     "PilcoOptions",
+    "REPLAN_CONTINUATIONS",
     "REPLAN_SELECTIONS",
     "ResidualOptions",
     "check_range",
@@ -57,6 +58,9 @@ the force with the simplified model's masses and lengths refitted, or none."""
 
 REPLAN_SELECTIONS = ("predicted", "sampled")
 """How ``residual``'s replanned search picks the policy to run."""
+
+REPLAN_CONTINUATIONS = ("chosen", "every")
+"""Which CMA-ES runs of ``residual``'s replanned search its continuation refines."""
 
 
 def option_field(default: Any, help: str, *, low: float | None = None, choices=None):
@@ -169,6 +173,13 @@ class ResidualOptions:
         "most CMA-ES generations of each replanned search, over its runs; 0 gives it the first "
         "search's cma_generations",
         low=0,
+    )
+    replan_continue: str = option_field(
+        "chosen",
+        "with replan_select = sampled, refine by continuation only the policy of the CMA-ES run "
+        "the replanned search's success check chose (chosen), or that of every run (every: "
+        "more candidates, a continuation's time for each run)",
+        choices=REPLAN_CONTINUATIONS,
     )
 
 

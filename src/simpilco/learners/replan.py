@@ -15,8 +15,12 @@ generations), and picks one of the results:
   predicted ``J`` of it and of L-BFGS from the previous policy;
 * ``replan_select = "sampled"``: the CMA-ES policy refined by continuation
   (:func:`~simpilco.learners.refinement.refine_by_continuation`), then
-  L-BFGS with the GP; among the CMA-ES policy, every stage of the
-  continuation and the two L-BFGS results, the one with the lowest mean cost
+  L-BFGS with the GP; with ``replan_continue = "every"`` the policies of the
+  search's other CMA-ES runs are refined by continuation as well. Among the
+  CMA-ES policies, every stage of their continuations and the two L-BFGS
+  results (named ``cma``, ``continuation_<s>``, for the other runs
+  ``cma_run<k>``, ``continuation_<s>_run<k>``, then ``replan`` and ``warm``),
+  the one with the lowest mean cost
   over sampled rollouts of the corrected model plus the GP's mean
   (:func:`~simpilco.learners.residual.with_gp_mean`). The Gaussian
   propagation cannot tell these candidates apart on ``cartpole-band/k50``:
@@ -135,27 +139,39 @@ def _sampled(
     options = ctx.config.options
     clock = time.perf_counter()
     ctx.reporter.update(_CONTINUATION)
-    stages = refine_by_continuation(
-        learned.system,
-        ctx.policy,
-        found.theta,
-        iterations=continuation_iterations(options),
-        method=options.residual_moments,
-        seed=ctx.seed(index, "refine"),
-        callback=ctx.progress(),
-    )
+    continued = [found.theta]
+    if options.replan_continue == "every":
+        continued += found.others
+    runs = [
+        refine_by_continuation(
+            learned.system,
+            ctx.policy,
+            theta,
+            iterations=continuation_iterations(options),
+            method=options.residual_moments,
+            seed=ctx.seed(index, "refine"),
+            callback=ctx.progress(),
+        )
+        for theta in continued
+    ]
     record["seconds_continuation"] = time.perf_counter() - clock
     clock = time.perf_counter()
     ctx.reporter.update(_LBFGS)
-    searched = lbfgs_search(ctx, learned.model, dynamics, ctx.params_from_vector(stages[-1]), index)
+    searched = lbfgs_search(
+        ctx, learned.model, dynamics, ctx.params_from_vector(runs[0][-1]), index
+    )
     record["seconds_lbfgs_replan"] = time.perf_counter() - clock
     clock = time.perf_counter()
     ctx.reporter.update(_CHOICE)
-    names = ["cma", *(f"continuation_{s:g}" for s in CONTINUATION_SCALES), "replan", "warm"]
+    names, flats = [], []
+    for run, (theta, stages) in enumerate(zip(continued, runs, strict=True)):
+        suffix = "" if run == 0 else f"_run{run + 1}"
+        names += [f"cma{suffix}", *(f"continuation_{s:g}{suffix}" for s in CONTINUATION_SCALES)]
+        flats += [theta, *stages]
+    names += ["replan", "warm"]
     flats = np.stack(
         [
-            found.theta,
-            *stages,
+            *flats,
             np.asarray(ravel_pytree(searched.params)[0]),
             np.asarray(ravel_pytree(warm.params)[0]),
         ]
