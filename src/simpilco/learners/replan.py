@@ -18,8 +18,9 @@ generations), and picks one of the results:
   L-BFGS with the GP; with ``replan_continue = "every"`` the policies of the
   search's other CMA-ES runs are refined by continuation as well. Among the
   CMA-ES policies, every stage of their continuations and the two L-BFGS
-  results (named ``cma``, ``continuation_<s>``, for the other runs
-  ``cma_run<k>``, ``continuation_<s>_run<k>``, then ``replan`` and ``warm``),
+  results (named ``cma``, ``continuation_<s>``; for the other runs, numbered
+  2, 3, ... in the order they ran, ``cma_run<k>``, ``continuation_<s>_run<k>``;
+  then ``replan`` and ``warm``),
   the one with the lowest mean cost
   over sampled rollouts of the corrected model plus the GP's mean
   (:func:`~simpilco.learners.residual.with_gp_mean`). The Gaussian
