@@ -360,6 +360,7 @@ def test_sampled_replan_runs_the_candidate_with_the_lowest_sampled_cost(tiny_run
         assert float(z["predicted_J"]) == replan["J_chosen"]
 
 
+@pytest.mark.slow
 def test_continuing_every_run_offers_each_runs_candidates_and_replays_so(tiny_run, tmp_path):
     """With ``replan_continue = "every"`` each of the replan's 3 CMA-ES runs offers its policy
     and its continuation, the checked run's first and as in the default run;
