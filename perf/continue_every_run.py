@@ -32,8 +32,7 @@ from candidate_success import real_success
 from simpilco.learners.cma_start import cma_search
 from simpilco.learners.initial_policy import rollouts_succeed, sampled_costs
 from simpilco.learners.progress import Reporter
-from simpilco.learners.refinement import refine_by_continuation
-from simpilco.learners.replan import SAMPLED_STARTS, continuation_iterations, replan_generations
+from simpilco.learners.replan import SAMPLED_STARTS, continuation, replan_generations
 from simpilco.learners.residual import with_gp_mean
 
 
@@ -53,19 +52,7 @@ def every_run(ctx, it: Iteration, real_rollouts: int) -> dict:
     cma_seconds = time.perf_counter() - clock
     clock = time.perf_counter()
     others = [
-        np.stack(
-            [
-                theta,
-                *refine_by_continuation(
-                    it.learned.system,
-                    ctx.policy,
-                    theta,
-                    iterations=continuation_iterations(options),
-                    method=options.residual_moments,
-                    seed=ctx.seed(index, "refine"),
-                ),
-            ]
-        )
+        np.stack([theta, *continuation(ctx, it.learned.system, theta, index)])
         for theta in found.others
     ]
     continuation_seconds = time.perf_counter() - clock

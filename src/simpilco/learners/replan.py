@@ -50,6 +50,7 @@ __all__ = [
     "SAMPLED_STARTS",
     "WARM_PART",
     "Replanned",
+    "continuation",
     "continuation_iterations",
     "replan",
     "replan_generations",
@@ -91,6 +92,21 @@ def replan_generations(options) -> int:
     """Most CMA-ES generations of a replanned search: ``replan_generations``, or the first
     search's ``cma.generations`` when it is 0."""
     return options.replan_generations or options.cma.generations
+
+
+def continuation(ctx: LearningContext, system, theta, index: int, callback=None) -> list:
+    """The replan's continuation of the flat policy ``theta`` on ``system`` (its stages, in the
+    order of ``CONTINUATION_SCALES``), with the iteration's budget, propagation and seed."""
+    options = ctx.config.options
+    return refine_by_continuation(
+        system,
+        ctx.policy,
+        theta,
+        iterations=continuation_iterations(options),
+        method=options.residual_moments,
+        seed=ctx.seed(index, "refine"),
+        callback=callback,
+    )
 
 
 def replan(ctx: LearningContext, learned, dynamics, warm: SearchResult, index: int) -> Replanned:
@@ -143,18 +159,7 @@ def _sampled(
     continued = [found.theta]
     if options.replan_continue == "every":
         continued += found.others
-    runs = [
-        refine_by_continuation(
-            learned.system,
-            ctx.policy,
-            theta,
-            iterations=continuation_iterations(options),
-            method=options.residual_moments,
-            seed=ctx.seed(index, "refine"),
-            callback=ctx.progress(),
-        )
-        for theta in continued
-    ]
+    runs = [continuation(ctx, learned.system, theta, index, ctx.progress()) for theta in continued]
     record["seconds_continuation"] = time.perf_counter() - clock
     clock = time.perf_counter()
     ctx.reporter.update(_LBFGS)
