@@ -241,6 +241,7 @@ def test_a_raising_rollout_is_a_rollout_error():
 # ---- end to end -------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_user_file_learns_end_to_end_and_resumes(tmp_path, factory_file, monkeypatch, capsys):
     """difference learner via the CLI: a crashing rig, resume, an emergency stop."""
     spec, out = f"{factory_file}:make_system", tmp_path / "run"

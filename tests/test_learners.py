@@ -121,6 +121,7 @@ def test_every_line_a_learning_run_writes_round_trips(difference_run):
     assert to_json(record.summary.to_json()) == summary_text
 
 
+@pytest.mark.slow
 def test_same_seed_same_results(tmp_path):
     a = learn("pendulum", "pilco", 3, tmp_path / "a", max_rollouts=3, **TINY)
     b = learn("pendulum", "pilco", 3, tmp_path / "b", max_rollouts=3, **TINY)
@@ -157,6 +158,7 @@ def test_later_gp_fits_start_from_the_previous_optimum(tmp_path, monkeypatch):
             np.testing.assert_array_equal(np.asarray(value), saved["gp_" + name])
 
 
+@pytest.mark.slow
 def test_sparse_gp_takes_over_past_the_inducing_size(tmp_path, monkeypatch):
     """With ``inducing_inputs = 15`` and 10-step pendulum rollouts (20 then 30
     training points; inputs dtheta, sin, cos, u), every policy is optimised
