@@ -1,5 +1,7 @@
 """The difference learner's CMA-ES initial policy on the simplified model."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -148,19 +150,35 @@ def test_sampled_costs_average_rollouts_written_out_step_by_step():
     flats = [np.asarray(jax.flatten_util.ravel_pytree(p)[0]) for p in inits]
     _, unravel = jax.flatten_util.ravel_pytree(inits[0])
     starts = np.random.default_rng(0).normal(system.init_mean, 0.3, (5, system.state_dim))
-    got = sampled_costs(simplified_model(system.simplified_step), system, policy, flats, starts)
+    model = simplified_model(system.simplified_step)
+    got = sampled_costs(model, system, policy, flats, starts)
+    # ``cost`` replaced by one that also pays for the angular velocity x[0]: a third row of the
+    # tip matrix, ``0.3 dtheta`` against 0.
+    spec = system.cost
+    speed = dataclasses.replace(
+        spec,
+        tip_matrix=np.vstack([spec.tip_matrix, 0.3 * np.eye(1, spec.tip_matrix.shape[1])]),
+        target=np.append(spec.target, 0.0),
+    )
+    got_speed = sampled_costs(model, system, policy, flats, starts, cost=speed)
     step = jax.jit(lambda params, x: system.simplified_step(x, policy(params, x)))  # one step
-    expected = []
+    expected, expected_speed = [], []
     for flat in flats:
-        params, total = unravel(jnp.asarray(flat)), 0.0
+        params, total, total_speed = unravel(jnp.asarray(flat)), 0.0, 0.0
         for x0 in starts:
             x, states = jnp.asarray(x0), []
             for _ in range(system.horizon):
                 x = step(params, x)
                 states.append(np.asarray(x))
-            total += float(system.cost_of(np.array(states)).sum())
+            states = np.array(states)
+            total += float(system.cost_of(states).sum())
+            d2 = np.sum((spec.tip(states) - spec.target) ** 2, -1) + (0.3 * states[:, 0]) ** 2
+            total_speed += float(np.sum(1.0 - np.exp(-d2 / (2 * spec.width**2))))
         expected.append(total / len(starts))
+        expected_speed.append(total_speed / len(starts))
     np.testing.assert_allclose(got, expected, rtol=1e-9)
+    np.testing.assert_allclose(got_speed, expected_speed, rtol=1e-9)
+    assert np.all(got_speed > got)
 
 
 def test_rollouts_succeed_judges_each_start_as_its_own_rollout_would(anchored):

@@ -207,6 +207,7 @@ def anchored_cma(
     runs: int = 3,
     n_starts: int = 16,
     n_check: int = 20,
+    cost=None,
     callback: Callable[[int, float], None] | None = None,
 ) -> InitialPolicy:
     """CMA-ES on the swing-up half of an LQR-anchored RBF policy (module docstring).
@@ -218,7 +219,8 @@ def anchored_cma(
     is the run whose policy passes ``system.is_success`` on the simplified
     model from the mean, then from most of ``n_check`` held-out initial
     states, then has the lowest cost; the other runs' policies are its
-    ``others``.
+    ``others``. ``cost`` (a :class:`~simpilco.systems.spec.CostSpec`) replaces the
+    system's in what CMA-ES minimises, not in the goal's LQR or the success check.
     """
     started = time.perf_counter()
     D, F, M = system.state_dim, system.control_dim, policy.n_centres
@@ -255,7 +257,9 @@ def anchored_cma(
         if budget < 1:
             break
         result = cmaes(
-            lambda Z, assemble=assemble: sampled_costs(model, system, policy, assemble(Z), starts),
+            lambda Z, assemble=assemble: sampled_costs(
+                model, system, policy, assemble(Z), starts, cost
+            ),
             rng.standard_normal(n_spread * F),
             sigma=sigma,
             popsize=popsize,

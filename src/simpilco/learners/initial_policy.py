@@ -175,12 +175,14 @@ def plain_cma(
     )
 
 
-def sampled_costs(model, system, policy: RBFPolicy, flats, starts) -> np.ndarray:
+def sampled_costs(model, system, policy: RBFPolicy, flats, starts, cost=None) -> np.ndarray:
     """``(P,)`` summed saturating cost of each flat policy, averaged over deterministic rollouts
     of the one-step ``model`` (a :func:`~simpilco.engine.residual.simplified_model`) from
     each of ``starts`` ``(S, D)``: a Monte Carlo estimate of ``J`` when the starts are
-    drawn from ``N(mu_0, S_0)``."""
-    sat, angles = SaturatingCost.from_spec(system.cost), tuple(system.angle_indices)
+    drawn from ``N(mu_0, S_0)``. ``cost`` (a :class:`~simpilco.systems.spec.CostSpec`)
+    replaces the system's."""
+    sat = SaturatingCost.from_spec(system.cost if cost is None else cost)
+    angles = tuple(system.angle_indices)
     flats = jnp.asarray(np.atleast_2d(flats))
     values = _mean_costs(model, policy, flats, jnp.asarray(starts), sat, system.horizon, angles)
     return np.asarray(values)
