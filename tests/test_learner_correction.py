@@ -301,6 +301,7 @@ def test_the_particle_search_scores_as_the_sampled_choice_with_exact_gradients(t
             assert grad @ direction == pytest.approx((up - down) / (2 * h), rel=1e-5, abs=1e-7)
 
 
+@pytest.mark.slow
 def test_the_replans_search_repeated_from_its_files_finds_what_the_run_found(tiny_run):
     """perf/replan_objective.py with the learner's own objective repeats the iteration's
     CMA-ES search (the cost the run recorded); on the model with the GP mean it scores from
