@@ -143,7 +143,8 @@ def test_refinement_lowers_the_propagated_cost_and_keeps_its_reference():
 
 
 def test_sampled_costs_average_rollouts_written_out_step_by_step():
-    """The batched estimate against a plain Python loop of policy and model."""
+    """The batched estimate against a plain Python loop of policy and model, with the
+    system's cost and with a cost that also pays for the angular velocity."""
     system = get_system("pendulum", duration=1.0)
     policy = RBFPolicy.for_system(system, 4)
     inits = [policy.init_params(k, system.init_mean, system.init_cov) for k in range(3)]

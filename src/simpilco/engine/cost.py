@@ -34,8 +34,10 @@ class SaturatingCost(NamedTuple):
     """Cost parameters (a pytree).
 
     Attributes:
-        tip_matrix: ``(2, D + 2A)`` map from the augmented state to the tip.
-        target: ``(2,)`` target tip position ``d*``.
+        tip_matrix: ``(T, D + 2A)`` map from the augmented state to the tip (``T = 2``; a
+            further row adds its term to the squared distance, e.g. a velocity a search
+            also pays for).
+        target: ``(T,)`` target tip position ``d*``.
         width: scalar ``w``.
     """
 
