@@ -139,7 +139,6 @@ def test_same_seed_same_results(tmp_path):
     assert _comparable(mc) != _comparable(ma)  # the seed matters
 
 
-@pytest.mark.slow
 def test_later_gp_fits_start_from_the_previous_optimum(tmp_path, monkeypatch):
     import simpilco.learners.model_fit as model_fit
 
