@@ -113,6 +113,20 @@ def real_success(ctx, act, flat, rollouts: int) -> tuple[float, float]:
     return successes / rollouts, float(np.mean(costs))
 
 
+def policy_scores(ctx, model, flat, starts, rollouts: int, act) -> dict:
+    """The flat policy's ``sampled`` cost and ``model_success`` on the one-step ``model`` from
+    ``starts``, and its :func:`real_success` and ``real_cost`` over ``rollouts``."""
+    sampled = float(sampled_costs(model, ctx.system, ctx.policy, flat, starts)[0])
+    ok = rollouts_succeed(model, ctx.system, ctx.policy, flat, starts)
+    success, real_cost = real_success(ctx, act, flat, rollouts)
+    return {
+        "sampled": round(sampled, 3),
+        "model_success": float(np.mean(ok)),
+        "real_success": success,
+        "real_cost": round(real_cost, 3),
+    }
+
+
 def candidate_success(path, indices: list[int], rollouts: int) -> list[dict]:
     """One entry per iteration of the ``residual`` run ``path`` (module docstring)."""
     entries = []

@@ -27,10 +27,10 @@ import jax
 import numpy as np
 from _output import print_results
 from _replay import Iteration, iterations, replay_arguments, residual_run
-from candidate_success import real_success
+from candidate_success import policy_scores
 
 from simpilco.learners.cma_start import cma_search
-from simpilco.learners.initial_policy import rollouts_succeed, sampled_costs
+from simpilco.learners.initial_policy import sampled_costs
 from simpilco.learners.progress import Reporter
 from simpilco.learners.replan import SAMPLED_STARTS, continuation, replan_generations
 from simpilco.learners.residual import with_gp_mean
@@ -64,17 +64,13 @@ def every_run(ctx, it: Iteration, real_rollouts: int) -> dict:
     costs = sampled_costs(model, system, ctx.policy, candidates, starts)
     act = jax.jit(ctx.policy.__call__)
     picks = {"chosen": names.index(line["replan"]["chosen"]), "every": int(np.argmin(costs))}
-    choices = {}
-    for rule, k in picks.items():
-        success, cost = real_success(ctx, act, candidates[k], real_rollouts)
-        ok = rollouts_succeed(model, system, ctx.policy, candidates[k], starts)
-        choices[rule] = {
+    choices = {
+        rule: {
             "candidate": k,
-            "sampled": round(float(costs[k]), 3),
-            "model_success": float(np.mean(ok)),
-            "real_success": success,
-            "real_cost": round(cost, 3),
+            **policy_scores(ctx, model, candidates[k], starts, real_rollouts, act),
         }
+        for rule, k in picks.items()
+    }
     return {
         "rollout": index,
         "candidates": len(candidates),

@@ -33,10 +33,9 @@ import jax
 import numpy as np
 from _output import print_results
 from _replay import Iteration, iterations, replay_arguments, residual_run
-from candidate_success import real_success
+from candidate_success import policy_scores
 
 from simpilco.learners.anchored_search import anchored_cma
-from simpilco.learners.initial_policy import rollouts_succeed, sampled_costs
 from simpilco.learners.policy_search import evaluate
 from simpilco.learners.progress import Reporter
 from simpilco.learners.replan import SAMPLED_STARTS, _sampled, replan_generations
@@ -54,19 +53,6 @@ def speed_cost(spec, weight: float, index: int):
     )
 
 
-def _scores(ctx, it: Iteration, flat, starts, rollouts: int, act) -> dict:
-    model = with_gp_mean(it.learned.system.simplified_step, it.gp.dynamics, ctx.angles)
-    sampled = float(sampled_costs(model, ctx.system, ctx.policy, flat, starts)[0])
-    ok = rollouts_succeed(model, ctx.system, ctx.policy, flat, starts)
-    success, cost = real_success(ctx, act, flat, rollouts)
-    return {
-        "sampled": round(sampled, 3),
-        "model_success": float(np.mean(ok)),
-        "real_success": success,
-        "real_cost": round(cost, 3),
-    }
-
-
 def arrival(ctx, it: Iteration, weights: list[float], speed_index: int, rollouts: int) -> dict:
     """The entry of iteration ``it`` (module docstring)."""
     options, index = ctx.config.options, it.index
@@ -80,6 +66,11 @@ def arrival(ctx, it: Iteration, weights: list[float], speed_index: int, rollouts
     )
     act = jax.jit(ctx.policy.__call__)
     dynamics = it.gp.dynamics
+    model = with_gp_mean(it.learned.system.simplified_step, dynamics, ctx.angles)
+
+    def scores(flat) -> dict:
+        return policy_scores(ctx, model, flat, starts, rollouts, act)
+
     warm = evaluate(
         ctx, it.learned.model, dynamics, ctx.params_from_vector(recorded[names.index("warm")])
     )
@@ -88,7 +79,7 @@ def arrival(ctx, it: Iteration, weights: list[float], speed_index: int, rollouts
         "rollout": index,
         "recorded": {
             "chosen": chosen,
-            **_scores(ctx, it, recorded[names.index(chosen)], starts, rollouts, act),
+            **scores(recorded[names.index(chosen)]),
         },
     }
     for weight in weights:
@@ -109,11 +100,9 @@ def arrival(ctx, it: Iteration, weights: list[float], speed_index: int, rollouts
         entry[f"v={weight:g}"] = {
             "cma_seconds": round(cma_seconds, 1),
             "search_seconds": round(time.perf_counter() - clock, 1),
-            "cma": _scores(ctx, it, found.theta, starts, rollouts, act),
+            "cma": scores(found.theta),
             "chosen": pick,
-            "choice": _scores(
-                ctx, it, replanned.candidates[pick_names.index(pick)], starts, rollouts, act
-            ),
+            "choice": scores(replanned.candidates[pick_names.index(pick)]),
         }
     return entry
 
