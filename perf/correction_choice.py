@@ -63,21 +63,20 @@ def _folds(trajectories, folds: int):
         yield train, test
 
 
-def choice(path: Path, index: int, folds: int) -> dict:
-    """The entry of rollout ``index`` of the run ``path`` (module docstring)."""
-    run = open_run(path)
-    system = get_system(run.config.system, **run.config.system_overrides)
-    records = read_rollouts(path)
+def choice(system, records, index: int, folds: int) -> dict:
+    """The entry of rollout ``index`` of a run of ``system`` with rollouts ``records``
+    (module docstring)."""
     before = [r.trajectory for r in records[:index]]
-    uncorrected = fit_correction(system, before)  # for its error_std_before
-    scale = np.maximum(uncorrected.error_std_before, 1e-6)
-    entry = {"run": str(path), "rollout": index}
+    fits = {name: fit_correction(system, before, calibrate=c) for name, c in WAYS.items()}
+    # The uncorrected model's spread is the same for both fits.
+    scale = np.maximum(fits["force"].error_std_before, 1e-6)
+    entry = {"rollout": index}
     for name, calibrate in WAYS.items():
         held = []
         for train, test in _folds(before, folds):
-            fit = fit_correction(system, train, calibrate=calibrate)
-            held.append(_errors(system, fit, test) / scale)
-        fit = fit_correction(system, before, calibrate=calibrate)
+            fold_fit = fit_correction(system, train, calibrate=calibrate)
+            held.append(_errors(system, fold_fit, test) / scale)
+        fit = fits[name]
         out = {
             "held_out": round(float(np.mean(np.concatenate(held) ** 2)), 5),
             "parameters": [(n, round(v, 4)) for n, v in fit.parameters],
@@ -97,12 +96,16 @@ def main() -> None:
     parser.add_argument("--folds", type=int, default=5, help="time blocks a rollout")
     args = parser.parse_args()
     indices = [int(i) for i in args.rollouts.split(",")]
-    entries = [
-        choice(path, i, args.folds)
-        for path in args.runs
-        for i in indices
-        if i <= len(read_rollouts(path))
-    ]
+    entries = []
+    for path in args.runs:
+        run = open_run(path)
+        system = get_system(run.config.system, **run.config.system_overrides)
+        records = read_rollouts(path)
+        entries += [
+            {"run": str(path), **choice(system, records, i, args.folds)}
+            for i in indices
+            if i <= len(records)
+        ]
     print_results({"benchmark": "correction choice", "folds": args.folds, "entries": entries})
 
 
