@@ -4,6 +4,13 @@ Compiling the gradient of the expected return takes seconds; the cache
 keeps compiled programs on disk so that a second run (a resumed run, the
 next seed of a benchmark) of the same shapes loads them instead. Set
 ``SIMPILCO_JAX_CACHE`` to choose the folder, or to ``off`` to disable it.
+
+The folder is bounded (:data:`MAX_CACHE_BYTES`, least recently used entries
+go first). The bound also makes JAX read and write every entry under a file
+lock: without one, JAX writes an entry in place, so a second process sharing
+the folder (a benchmark's workers, the test suite's workers) could read an
+entry half written. A damaged or locked-out entry is compiled again, with a
+warning, never used.
 """
 
 from __future__ import annotations
@@ -14,6 +21,9 @@ from pathlib import Path
 import jax
 
 __all__ = ["enable_compilation_cache"]
+
+MAX_CACHE_BYTES = 4 * 2**30
+"""Disk the cache may take, 4 GiB (a whole 20-seed suite's programs take tens of MB)."""
 
 _enabled = False
 
@@ -29,5 +39,6 @@ def enable_compilation_cache() -> Path | None:
         folder.mkdir(parents=True, exist_ok=True)
         jax.config.update("jax_compilation_cache_dir", str(folder))
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+        jax.config.update("jax_compilation_cache_max_size", MAX_CACHE_BYTES)
         _enabled = True
     return folder
