@@ -38,7 +38,11 @@ from candidate_success import policy_scores
 from simpilco.learners.anchored_search import anchored_cma
 from simpilco.learners.policy_search import evaluate
 from simpilco.learners.progress import Reporter
-from simpilco.learners.replan import SAMPLED_STARTS, _sampled, replan_generations
+from simpilco.learners.replan import (
+    SAMPLED_STARTS,
+    choose_among_continued,
+    replan_generations,
+)
 from simpilco.learners.residual import with_gp_mean
 
 
@@ -94,7 +98,7 @@ def arrival(ctx, it: Iteration, weights: list[float], speed_index: int, rollouts
             cost=speed_cost(ctx.system.cost, weight, speed_index),
         )
         cma_seconds = time.perf_counter() - clock
-        replanned = _sampled(ctx, it.learned, dynamics, warm, found, {}, index)
+        replanned = choose_among_continued(ctx, it.learned, dynamics, warm, found, {}, index)
         pick = replanned.record["chosen"]
         pick_names = list(replanned.record["sampled_costs"])
         entry[f"v={weight:g}"] = {

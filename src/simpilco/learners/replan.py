@@ -50,6 +50,7 @@ __all__ = [
     "SAMPLED_STARTS",
     "WARM_PART",
     "Replanned",
+    "choose_among_continued",
     "continuation",
     "continuation_iterations",
     "replan",
@@ -126,7 +127,7 @@ def replan(ctx: LearningContext, learned, dynamics, warm: SearchResult, index: i
         "cma_seconds": found.seconds,
     }
     if options.replan_select == "sampled":
-        return _sampled(ctx, learned, dynamics, warm, found, record, index)
+        return choose_among_continued(ctx, learned, dynamics, warm, found, record, index)
     if options.cma.refine_iterations > 0:
         refined = refine(ctx, options.cma, learned.system, found, index, options.residual_moments)
         found = refined.policy
@@ -143,7 +144,7 @@ def replan(ctx: LearningContext, learned, dynamics, warm: SearchResult, index: i
     return Replanned(searched if chosen == "replan" else warm, record)
 
 
-def _sampled(
+def choose_among_continued(
     ctx: LearningContext,
     learned,
     dynamics,
@@ -152,7 +153,14 @@ def _sampled(
     record: dict,
     index: int,
 ) -> Replanned:
-    """:func:`replan` with ``replan_select = "sampled"`` (module docstring)."""
+    """The sampled replan (module docstring) from the CMA-ES result ``found``.
+
+    Each continued CMA-ES run (``found.theta``, with ``replan_continue =
+    "every"`` also ``found.others``) and its continuation stages, L-BFGS with
+    the GP from the first run's last stage, and ``warm`` are scored on the same
+    sampled starts; the lowest mean cost is chosen. ``record`` is extended with
+    each part's seconds and every candidate's sampled cost.
+    """
     options = ctx.config.options
     clock = time.perf_counter()
     ctx.reporter.update(_CONTINUATION)
