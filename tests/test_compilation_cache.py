@@ -1,8 +1,11 @@
 """The persistent compilation cache: bounded, and safe to share between processes."""
 
+import re
 import subprocess
 import sys
 import textwrap
+import tomllib
+from pathlib import Path
 
 
 def test_a_cached_program_is_written_under_the_file_lock_and_read_back(tmp_path):
@@ -32,3 +35,10 @@ def test_a_cached_program_is_written_under_the_file_lock_and_read_back(tmp_path)
     (value, hits_first), (again, hits_second) = (o.stdout.split() for o in outputs)
     assert value == again and (hits_first, hits_second) == ("0", "1")
     assert "Error" not in outputs[1].stderr
+
+
+def test_the_lock_the_bounded_cache_needs_is_installed_with_simpilco():
+    """Without ``filelock`` JAX reads no entry of a bounded cache (a warning per program)."""
+    pyproject = Path(__file__).resolve().parents[1] / "pyproject.toml"
+    declared = tomllib.loads(pyproject.read_text())["project"]["dependencies"]
+    assert "filelock" in {re.split(r"[<>=\[ ;]", d, maxsplit=1)[0] for d in declared}

@@ -9,8 +9,10 @@ The folder is bounded (:data:`MAX_CACHE_BYTES`, least recently used entries
 go first). The bound also makes JAX read and write every entry under a file
 lock: without one, JAX writes an entry in place, so a second process sharing
 the folder (a benchmark's workers, the test suite's workers) could read an
-entry half written. An entry JAX cannot read (unreadable, or its lock not
-taken within 10 s) is compiled again, with a warning.
+entry half written. The lock is the ``filelock`` package's (a dependency:
+without it JAX reads no entry of a bounded cache). An entry JAX cannot read
+(unreadable, or its lock not taken within 10 s) is compiled again, with a
+warning.
 """
 
 from __future__ import annotations
