@@ -13,6 +13,12 @@ entry half written. The lock is the ``filelock`` package's (a dependency:
 without it JAX reads no entry of a bounded cache). An entry JAX cannot read
 (unreadable, or its lock not taken within 10 s) is compiled again, with a
 warning.
+
+A bounded cache keeps each entry's last use in a file beside it
+(``<key>-atime`` beside ``<key>-cache``) and fails every write while an entry
+lacks one, as every entry an unbounded cache wrote does (simpilco up to
+0.9.11). :func:`enable_compilation_cache` gives such entries the time they
+were written, so a folder from an earlier version stays in use.
 """
 
 from __future__ import annotations
@@ -27,6 +33,9 @@ __all__ = ["enable_compilation_cache"]
 MAX_CACHE_BYTES = 4 * 2**30
 """Disk the cache may take, 4 GiB (a whole 20-seed suite's programs take tens of MB)."""
 
+_ENTRY, _LAST_USE = "-cache", "-atime"
+"""Suffixes of an entry and of its last-use file in JAX's cache folder (``jax._src.lru_cache``)."""
+
 _enabled = False
 
 
@@ -39,8 +48,20 @@ def enable_compilation_cache() -> Path | None:
     folder = Path(setting) if setting else Path.home() / ".cache" / "simpilco" / "jax"
     if not _enabled:
         folder.mkdir(parents=True, exist_ok=True)
+        _date_unbounded_entries(folder)
         jax.config.update("jax_compilation_cache_dir", str(folder))
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
         jax.config.update("jax_compilation_cache_max_size", MAX_CACHE_BYTES)
         _enabled = True
     return folder
+
+
+def _date_unbounded_entries(folder: Path) -> None:
+    """Give each entry without a last-use file one: its write time, in JAX's format."""
+    for entry in folder.glob("*" + _ENTRY):
+        last_use = entry.with_name(entry.name.removesuffix(_ENTRY) + _LAST_USE)
+        try:
+            if not last_use.exists():
+                last_use.write_bytes(entry.stat().st_mtime_ns.to_bytes(8, "little"))
+        except OSError:  # evicted meanwhile by another process sharing the folder
+            continue
