@@ -13,13 +13,16 @@ each corrected model with it.
 
 from __future__ import annotations
 
+import dataclasses
+import math
+
 from simpilco.learners.anchored_search import anchored_cma
 from simpilco.learners.context import CMA_PROGRESS, LearningContext
 from simpilco.learners.initial_policy import InitialPolicy, plain_cma
 from simpilco.learners.options import CMAOptions
 from simpilco.learners.refinement import Refinement, refine_under_propagation
 
-__all__ = ["anchored", "cma_search", "refine"]
+__all__ = ["anchored", "automatic_popsize", "cma_search", "refine", "with_popsize"]
 
 
 def anchored(cma: CMAOptions, system) -> bool:
@@ -27,8 +30,33 @@ def anchored(cma: CMAOptions, system) -> bool:
     return cma.anchor and system.goal_state is not None
 
 
+def automatic_popsize(cma: CMAOptions, system, n_centres: int) -> int:
+    """The population of ``cma_popsize = 0`` for an RBF policy of ``n_centres`` on ``system``.
+
+    pycma's default ``4 + floor(3 ln n)`` for the anchored search on a system of one degree of
+    freedom (a state of at most 2 coordinates), whose ``n`` searched parameters are the spread
+    centres' targets; 40 otherwise. Measured on the first search
+    (``docs/notes/policy-search-gradients.md``, section 5): on the spring pendulums
+    (``n = 10``) 10 candidates found policies whose real rollouts succeeded as often as those of
+    40, in a third of the time; on ``cartpole-band/k25`` fewer than 40 found worse policies,
+    with ``n = 50`` (15 or 20 candidates) and with ``n = 10`` (10 candidates).
+    """
+    if not (anchored(cma, system) and system.state_dim <= 2):
+        return 40
+    searched = (n_centres - n_centres // 2) * system.control_dim
+    return 4 + int(3 * math.log(searched))
+
+
+def with_popsize(cma: CMAOptions, system, n_centres: int) -> CMAOptions:
+    """``cma`` with ``popsize = 0`` made :func:`automatic_popsize`."""
+    if cma.popsize:
+        return cma
+    return dataclasses.replace(cma, popsize=automatic_popsize(cma, system, n_centres))
+
+
 def cma_search(ctx: LearningContext, cma: CMAOptions, system, index: int) -> InitialPolicy:
     """CMA-ES (sec. 3.3.1) on ``system``'s simplified model, anchored when it has a goal."""
+    cma = with_popsize(cma, system, ctx.policy.n_centres)
     options = dict(
         seed=ctx.seed(index, "cma"),
         sigma=cma.sigma,

@@ -27,6 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from simpilco.engine import RBFParams, RBFPolicy, SaturatingCost
+from simpilco.learners.cma_start import with_popsize
 from simpilco.learners.compile_watch import CompileWatch
 from simpilco.learners.config import LearnerConfig
 from simpilco.learners.context import LearningContext
@@ -81,8 +82,8 @@ def run_state(config: LearnerConfig, metrics: list[dict]) -> str:
 def resolve_defaults(config: LearnerConfig, system: LearningSystem) -> LearnerConfig:
     """``config`` as it will run on ``system``, so that a run directory records what ran
     even if the defaults change later: the 0-means-default fields (``n_centres``,
-    ``policy_iterations``) replaced by the values they stand for, and a CMA-ES search
-    asked to anchor at the goal made plain on a system without a goal state.
+    ``policy_iterations``, ``cma_popsize``) replaced by the values they stand for, and a
+    CMA-ES search asked to anchor at the goal made plain on a system without a goal state.
 
     Raises:
         ConfigError: the learner's options cannot run on ``system``
@@ -91,14 +92,15 @@ def resolve_defaults(config: LearnerConfig, system: LearningSystem) -> LearnerCo
     learner = strategy(config.learner)
     learner.check(config, system)
     options = config.options
-    searches = {
-        f.name: value.for_system(system.goal_state)
-        for f in dataclasses.fields(options)
-        if isinstance(value := getattr(options, f.name), CMAOptions)
-    }
+    n_centres = config.n_centres or learner.default_centres(system)
+    searches = {}
+    for f in dataclasses.fields(options):
+        if isinstance(value := getattr(options, f.name), CMAOptions):
+            search = value.for_system(system.goal_state)
+            searches[f.name] = with_popsize(search, system, n_centres)
     return dataclasses.replace(
         config,
-        n_centres=config.n_centres or learner.default_centres(system),
+        n_centres=n_centres,
         policy_iterations=config.policy_iterations or default_policy_iterations(system),
         options=dataclasses.replace(options, **searches),
     )

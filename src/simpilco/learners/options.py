@@ -81,7 +81,12 @@ class CMAOptions:
     flat_prefix: ClassVar[str] = "cma_"
 
     sigma: float = option_field(1.0, "initial CMA-ES step size", low=0.0)
-    popsize: int = option_field(40, "CMA-ES population; 0 uses pycma's default 4 + 3 ln n", low=0)
+    popsize: int = option_field(
+        0,
+        "CMA-ES population; 0 is automatic: pycma's default 4 + 3 ln n for the anchored search "
+        "on a system of one degree of freedom (10 on a pendulum), else 40",
+        low=0,
+    )
     generations: int = option_field(450, "most CMA-ES generations, over all its runs", low=1)
     anchor: bool = option_field(
         True,
