@@ -36,7 +36,7 @@ from threadpoolctl import threadpool_limits
 
 from simpilco.engine import RBFPolicy
 from simpilco.engine.residual import simplified_model
-from simpilco.learners.anchored_search import anchored_cma
+from simpilco.learners.anchored_search import anchored_cma, spread_centres
 from simpilco.learners.compile_watch import COMPILE_EVENT
 from simpilco.learners.initial_policy import sampled_costs
 from simpilco.learners.strategies import strategy
@@ -70,7 +70,7 @@ def pycma_ms(name: str, generations: int = 200) -> dict:
     """Median milliseconds of pycma's ``ask`` + ``tell`` in the anchored search's dimension."""
     system = get_system(name)
     centres = _policy(system).n_centres
-    dimension = (centres - centres // 2) * system.control_dim  # the spread centres' targets
+    dimension = spread_centres(centres) * system.control_dim  # the spread centres' targets
     rng = np.random.default_rng(0)
     options = {"popsize": 40, "seed": 1, "verbose": -9}
     es = cma.CMAEvolutionStrategy(np.zeros(dimension), 1.0, options)

@@ -51,7 +51,7 @@ from simpilco.learners.optimisers import cmaes
 from simpilco.learners.residual import batched_step
 from simpilco.systems.integrate import open_loop_trajectory
 
-__all__ = ["SearchDraws", "anchored_cma", "search_draws"]
+__all__ = ["SearchDraws", "anchored_cma", "search_draws", "spread_centres"]
 
 _LQR_R = 0.1
 """Control weight of the goal LQR (the state weight is the cost's Hessian)."""
@@ -125,6 +125,12 @@ class _GoalFit:
 
     def lqr(self, x: np.ndarray, limit: float) -> np.ndarray:
         return np.clip(-self.offset(x) @ self.gain.T, -limit, limit)
+
+
+def spread_centres(n_centres: int) -> int:
+    """Centres of an ``n_centres`` policy whose targets CMA-ES searches (the swing-up half);
+    the other ``n_centres // 2`` are anchored to the goal's LQR."""
+    return n_centres - n_centres // 2
 
 
 def _spread_std(system, rng: np.random.Generator) -> np.ndarray:
@@ -224,8 +230,8 @@ def anchored_cma(
     """
     started = time.perf_counter()
     D, F, M = system.state_dim, system.control_dim, policy.n_centres
-    n_goal = M // 2
-    n_spread = M - n_goal
+    n_spread = spread_centres(M)
+    n_goal = M - n_spread
     if n_goal < 1:
         raise ValueError("the anchored search needs at least 2 policy centres")
     rng, fit, spread, starts, checks = search_draws(system, seed, n_starts, n_check)

@@ -16,7 +16,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from simpilco.learners.anchored_search import anchored_cma
+from simpilco.learners.anchored_search import anchored_cma, spread_centres
 from simpilco.learners.context import CMA_PROGRESS, LearningContext
 from simpilco.learners.initial_policy import InitialPolicy, plain_cma
 from simpilco.learners.options import CMAOptions
@@ -43,7 +43,7 @@ def automatic_popsize(cma: CMAOptions, system, n_centres: int) -> int:
     """
     if not (anchored(cma, system) and system.state_dim <= 2):
         return 40
-    searched = (n_centres - n_centres // 2) * system.control_dim
+    searched = spread_centres(n_centres) * system.control_dim
     return 4 + int(3 * math.log(searched))
 
 
