@@ -99,14 +99,17 @@ def _candidates(ctx, it: Iteration) -> tuple[list[str], np.ndarray]:
     return names, np.asarray(improvement.arrays["candidate_params"])
 
 
-def real_success(ctx, act, flat, rollouts: int) -> tuple[float, float]:
-    """Share of real rollouts of the flat policy that succeed, as the learning loop judges a
-    rollout, and their mean realised cost; ``act`` is the jitted policy."""
-    system, params = ctx.system, ctx.params_from_vector(flat)
+def real_success(
+    system, policy, act, flat, rollouts: int, *, first_seed: int = 100_000
+) -> tuple[float, float]:
+    """Share of real rollouts of the flat parameters ``flat`` of ``policy`` that succeed, as the
+    learning loop judges a rollout, and their mean realised cost; ``act`` is the jitted
+    policy, rollout ``k`` is seeded ``first_seed + k``."""
+    params = unravel_flat(policy)(jnp.asarray(flat))
     successes, costs = 0, []
     for k in range(rollouts):
         done = system.real_rollout(
-            lambda s: np.asarray(act(params, jnp.asarray(s, dtype=float))), seed=100_000 + k
+            lambda s: np.asarray(act(params, jnp.asarray(s, dtype=float))), seed=first_seed + k
         )
         successes += bool(system.in_bounds(done.states) and system.is_success(done))
         costs.append(float(np.nansum(system.cost_of(done.states)[1:])))
@@ -118,7 +121,7 @@ def policy_scores(ctx, model, flat, starts, rollouts: int, act) -> dict:
     ``starts``, and its :func:`real_success` and ``real_cost`` over ``rollouts``."""
     sampled = float(sampled_costs(model, ctx.system, ctx.policy, flat, starts)[0])
     ok = rollouts_succeed(model, ctx.system, ctx.policy, flat, starts)
-    success, real_cost = real_success(ctx, act, flat, rollouts)
+    success, real_cost = real_success(ctx.system, ctx.policy, act, flat, rollouts)
     return {
         "sampled": round(sampled, 3),
         "model_success": float(np.mean(ok)),
@@ -166,7 +169,7 @@ def _entry(ctx, it: Iteration, names: list[str], flats: np.ndarray, rollouts: in
         ),
     }
     act = jax.jit(ctx.policy.__call__)  # compiled once for every candidate
-    real = [real_success(ctx, act, flat, rollouts) for flat in flats]
+    real = [real_success(ctx.system, ctx.policy, act, flat, rollouts) for flat in flats]
     success = np.array([r[0] for r in real])
     picks = {rule: int(np.argmin(values)) for rule, values in scores.items()}
     picks["best"] = int(np.argmax(success))

@@ -21,32 +21,16 @@ import argparse
 import time
 
 import jax
-import jax.numpy as jnp
-import numpy as np
 from _output import print_results
+from candidate_success import real_success
 
 from simpilco.engine import RBFPolicy
 from simpilco.learners.anchored_search import anchored_cma
 from simpilco.learners.context import derived_seed
-from simpilco.learners.initial_policy import unravel_flat
 from simpilco.learners.options import CMAOptions
 from simpilco.learners.refinement import refine_under_propagation
 from simpilco.learners.strategies import strategy
 from simpilco.systems import get_system
-
-
-def judged(system, policy, theta, rollouts: int) -> dict:
-    """Success share and mean summed cost of ``rollouts`` real rollouts of the flat policy."""
-    params = unravel_flat(policy)(jnp.asarray(theta))
-    act = jax.jit(policy.__call__)
-    successes, costs = [], []
-    for k in range(rollouts):
-        rollout = system.real_rollout(
-            lambda x: np.asarray(act(params, jnp.asarray(x, dtype=float))), seed=1000 + k
-        )
-        successes.append(system.is_success(rollout))
-        costs.append(float(np.sum(system.cost_of(rollout.states[1:]))))
-    return {"real_success": float(np.mean(successes)), "real_cost": round(np.mean(costs), 2)}
 
 
 def main() -> None:
@@ -61,6 +45,7 @@ def main() -> None:
     centres = args.centres or strategy("residual").default_centres(system)
     policy = RBFPolicy.for_system(system, centres)
     defaults = CMAOptions()
+    act = jax.jit(policy.__call__)  # compiled once for every variant
     rows = []
     for seed in (int(s) for s in args.seeds.split(",")):
         for variant in args.variants.split(","):
@@ -83,6 +68,9 @@ def main() -> None:
                 iterations=defaults.refine_iterations,
                 seed=derived_seed(seed, 0, "refine"),
             )
+            success, cost = real_success(
+                system, policy, act, refined.policy.theta, args.real_rollouts, first_seed=1000
+            )
             rows.append(
                 {
                     "seed": seed,
@@ -92,7 +80,8 @@ def main() -> None:
                     "refine_seconds": round(refined.seconds, 1),
                     "cma_cost": round(found.cost, 3),
                     "refined_J": round(refined.J_after, 3),
-                    **judged(system, policy, refined.policy.theta, args.real_rollouts),
+                    "real_success": success,
+                    "real_cost": round(cost, 2),
                 }
             )
     print_results(

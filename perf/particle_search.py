@@ -104,7 +104,9 @@ class _Replayed:
 
     def judged(self, flat, rollouts: int) -> dict:
         """Mean cost on the fresh starts of the model; real success and cost."""
-        success, real_cost = real_success(self.ctx, self.act, flat, rollouts)
+        success, real_cost = real_success(
+            self.ctx.system, self.ctx.policy, self.act, flat, rollouts
+        )
         return {
             "model_cost_fresh": float(self.model_costs(flat, self.fresh)[0]),
             "real_success": success,

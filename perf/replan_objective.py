@@ -115,7 +115,7 @@ def replan_objectives(
             seconds = time.perf_counter() - clock
             flat = found.theta
             ok = rollouts_succeed(scoring, ctx.system, ctx.policy, flat, starts)
-            real, real_cost = real_success(ctx, act, flat, real_rollouts)
+            real, real_cost = real_success(ctx.system, ctx.policy, act, flat, real_rollouts)
             sampled = sampled_costs(scoring, ctx.system, ctx.policy, flat, starts)[0]
             searches.append(
                 {
