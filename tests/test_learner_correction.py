@@ -361,6 +361,54 @@ def test_sampled_replan_runs_the_candidate_with_the_lowest_sampled_cost(tiny_run
         assert float(z["predicted_J"]) == replan["J_chosen"]
 
 
+def test_the_first_learned_iteration_offers_the_first_policy_as_it_is(tiny_run):
+    """The sampled choice's ``warm`` candidate of the first learned iteration is the first
+    policy itself (``reference.npz``'s ``theta``), not L-BFGS from it."""
+    result, lines = tiny_run
+    replan = lines[1]["replan"]
+    names = list(replan["sampled_costs"])
+    with np.load(result.run_dir / "policies" / "policy_001.npz") as z:
+        warm = z["candidate_params"][names.index("warm")]
+    with np.load(result.run_dir / "reference.npz") as z:
+        np.testing.assert_array_equal(warm, z["theta"])
+
+
+@pytest.mark.parametrize(
+    ("index", "warm_from_first", "refined"), [(1, False, False), (1, True, True), (2, False, True)]
+)
+def test_the_previous_policy_is_refined_unless_it_is_the_first(
+    monkeypatch, index, warm_from_first, refined
+):
+    """L-BFGS from the previous policy runs in every learned iteration but the first, and in
+    the first too with ``warm_from_first``; otherwise the first policy is evaluated only."""
+    from types import SimpleNamespace
+
+    from simpilco.learners.policy_search import SearchResult
+    from simpilco.learners.replan import Replanned
+    from simpilco.learners.strategies import residual as strategy
+
+    calls = []
+    found = SearchResult(1.0, "params", None)
+
+    def fake(name):
+        return lambda *args: calls.append(name) or found
+
+    monkeypatch.setattr(strategy, "lbfgs_search", fake("lbfgs"))
+    monkeypatch.setattr(strategy, "evaluate", fake("evaluate"))
+    record = {"J_replan": 1.0, "J_warm": 1.0, "chosen": "warm"}
+    monkeypatch.setattr(strategy, "replan", lambda *args: Replanned(args[3], record))
+    config = LearnerConfig.build(
+        learner="residual", noisy_observations=False, warm_from_first=warm_from_first
+    )
+    ctx = SimpleNamespace(config=config, reporter=SimpleNamespace(update=lambda _: None))
+    learned = SimpleNamespace(model=None)
+    gp = SimpleNamespace(dynamics=None)
+    improvement = strategy.Residual().improve(ctx, learned, gp, "start", index)
+    assert calls == ["lbfgs" if refined else "evaluate"]
+    assert improvement.result is found
+    assert ("L-BFGS from the previous policy" in improvement.log) == refined
+
+
 @pytest.mark.slow
 def test_continuing_every_run_offers_each_runs_candidates_and_replays_so(tiny_run, tmp_path):
     """With ``replan_continue = "every"`` each of the replan's 3 CMA-ES runs offers its policy
@@ -411,12 +459,14 @@ def test_correction_options_are_checked_and_older_runs_keep_their_model():
     assert with_force.held_force
     unheld = LearnerConfig.from_dict({"learner": "residual", "held_force": False}).options
     assert unheld.replan_select == "predicted"
+    assert unheld.warm_from_first  # refined the first policy by L-BFGS too
     default = LearnerConfig.build(learner="residual").options
     assert (default.correction, default.replan) == ("force", True)
     assert not default.held_force
     assert default.replan_select == "sampled"
     assert default.noisy_observations
     assert default.replan_continue == "chosen"
+    assert not default.warm_from_first
     with pytest.raises(ConfigError, match="replan_continue must be one of chosen, every"):
         LearnerConfig.build(learner="residual", replan_continue="all")
     with pytest.raises(ConfigError, match="noisy_observations must be true or false"):

@@ -153,6 +153,7 @@ ADDED_LATER: dict[str, Any] = {
     "replan_generations": 0,
     "noisy_observations": False,
     "replan_continue": "chosen",
+    "warm_from_first": True,
 }
 """``residual`` options added after its first runs, with the value that means "as
 before" (an older ``config.json`` without them resumes as it was made)."""

@@ -186,6 +186,12 @@ class ResidualOptions:
         "more candidates, a continuation's time for each run)",
         choices=REPLAN_CONTINUATIONS,
     )
+    warm_from_first: bool = option_field(
+        False,
+        "with replan, the first learned iteration also refines the first policy (found on the "
+        "simplified model) by L-BFGS on the learned model and offers the result to the choice; "
+        "false: the choice gets that policy as it is",
+    )
 
 
 Options = PilcoOptions | DifferenceOptions | ResidualOptions

@@ -12,6 +12,12 @@ does, on a measured state: the latent state plus the observation noise the
 trained GP implies (:func:`~simpilco.learners.model_fit.observation_noise`).
 Each iteration improves the policy by L-BFGS from the previous one and, with
 ``replan``, by a new search on the corrected model (:mod:`~simpilco.learners.replan`).
+
+With ``replan``, the first learned iteration offers the first policy to the choice as it is
+(``warm_from_first = false``, the default): refined by L-BFGS on the learned model, it was
+chosen in none of 50 first learned iterations of band cart-pole runs, where its L-BFGS was a
+median of 15 % of the iteration's search (``docs/notes/iteration-cost.md``, section 10).
+Later iterations refine the previous policy, which was learned.
 """
 
 from __future__ import annotations
@@ -23,7 +29,7 @@ from simpilco.learners.config import LearnerConfig
 from simpilco.learners.context import LearningContext
 from simpilco.learners.correction import CorrectedSystem, fit_correction, scale_names
 from simpilco.learners.model_fit import FittedGP, observation_noise
-from simpilco.learners.policy_search import lbfgs_search
+from simpilco.learners.policy_search import evaluate, lbfgs_search
 from simpilco.learners.replan import WARM_PART, replan
 from simpilco.learners.residual import ResidualFrame
 from simpilco.learners.strategies.cma_first import cma_first_policy
@@ -86,21 +92,28 @@ class Residual:
 
     def improve(self, ctx, learned: LearnedModel, gp: FittedGP, start, index: int) -> Improvement:
         clock = time.perf_counter()
-        if ctx.config.options.noisy_observations:
+        options = ctx.config.options
+        if options.noisy_observations:
             noise = observation_noise(gp.hyperparameters)
             learned = replace(learned, model=replace(learned.model, observation_noise=noise))
-        ctx.reporter.update(WARM_PART)
-        warm = lbfgs_search(ctx, learned.model, gp.dynamics, start, index)
-        options = ctx.config.options
-        if options.correction == "none" or not options.replan:
+        replanning = options.correction != "none" and options.replan
+        first_learned = index == self.initial_rollouts(ctx.config)
+        if replanning and first_learned and not options.warm_from_first:
+            warm = evaluate(ctx, learned.model, gp.dynamics, start)
+            warm_name = "the first policy"
+        else:
+            ctx.reporter.update(WARM_PART)
+            warm = lbfgs_search(ctx, learned.model, gp.dynamics, start, index)
+            warm_name = "L-BFGS from the previous policy"
+        if not replanning:
             return Improvement(warm)
         warm_seconds = time.perf_counter() - clock
         replanned = replan(ctx, learned, gp.dynamics, warm, index)
         record = replanned.record | {"seconds_lbfgs_warm": warm_seconds}
         log = (
             f"rollout {index}: CMA-ES on the corrected model then L-BFGS: J = "
-            f"{record['J_replan']:.2f}; L-BFGS from the previous policy: J = "
-            f"{record['J_warm']:.2f}; ran the {record['chosen']} one"
+            f"{record['J_replan']:.2f}; {warm_name}: J = {record['J_warm']:.2f}; ran the "
+            f"{record['chosen']} one"
         )
         candidates = replanned.candidates
         arrays = {} if candidates is None else {"candidate_params": candidates}
