@@ -12,7 +12,7 @@ generations), and picks one of the results:
 
 * ``replan_select = "predicted"``: the CMA-ES policy refined under the
   corrected model's propagation, then L-BFGS with the GP; the lower
-  predicted ``J`` of it and of L-BFGS from the previous policy;
+  predicted ``J`` of it and of ``warm`` (below);
 * ``replan_select = "sampled"``: the CMA-ES policy refined by continuation
   (:func:`~simpilco.learners.refinement.refine_by_continuation`), then
   L-BFGS with the GP; with ``replan_continue = "every"`` the policies of the
@@ -20,7 +20,8 @@ generations), and picks one of the results:
   CMA-ES policies, every stage of their continuations and the two L-BFGS
   results (named ``cma``, ``continuation_<s>``; for the other runs, numbered
   2, 3, ... in the order they ran, ``cma_run<k>``, ``continuation_<s>_run<k>``;
-  then ``replan`` and ``warm``),
+  then ``replan`` and ``warm``: L-BFGS from the previous policy, in the first learned
+  iteration the first policy itself unless ``warm_from_first``),
   the one with the lowest mean cost
   over sampled rollouts of the corrected model plus the GP's mean
   (:func:`~simpilco.learners.residual.with_gp_mean`). The Gaussian
