@@ -104,7 +104,7 @@ class Residual:
         else:
             ctx.reporter.update(WARM_PART)
             warm = lbfgs_search(ctx, learned.model, gp.dynamics, start, index)
-            warm_name = "L-BFGS from the previous policy"
+            warm_name = WARM_PART
         if not replanning:
             return Improvement(warm)
         warm_seconds = time.perf_counter() - clock
