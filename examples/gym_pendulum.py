@@ -38,6 +38,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
+from simpilco.sincos import sincos
 from simpilco.systems import CostSpec, SuccessSpec, UserSystem
 from simpilco.systems.gym_adapter import GymRollout
 
@@ -70,7 +71,7 @@ def make_system(mass: float = 1.1, g: float = 9.81, duration: float = 5.0) -> Us
 
     def derivative(x, u):
         dphi, phi = x[0], x[1]
-        ddphi = (u[0] - 0.5 * mass * g * LENGTH * jnp.sin(phi)) / inertia
+        ddphi = (u[0] - 0.5 * mass * g * LENGTH * sincos(phi)[0]) / inertia
         return jnp.stack([ddphi, dphi])
 
     tip = np.array([[0.0, 0.0, LENGTH, 0.0], [0.0, 0.0, 0.0, -LENGTH]])

@@ -27,6 +27,7 @@ import jax
 import jax.numpy as jnp
 
 from simpilco.engine.gaussian import MomentMatch, select, symmetrise
+from simpilco.sincos import sincos
 
 __all__ = [
     "sin_moments",
@@ -133,6 +134,6 @@ def _features(x: jnp.ndarray, angles: tuple[int, ...]) -> jnp.ndarray:
     D = x.shape[-1]
     if not angles:
         return x
-    a = x[..., list(angles)]
-    z = jnp.concatenate([x, jnp.sin(a), jnp.cos(a)], axis=-1)
+    sine, cosine = sincos(x[..., list(angles)])
+    z = jnp.concatenate([x, sine, cosine], axis=-1)
     return z[..., list(feature_indices(D, angles))]

@@ -43,6 +43,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import simpilco._x64  # noqa: F401  (float64 before any array)
+from simpilco.sincos import sincos
 from simpilco.systems.configs import CartPoleBandConfig
 from simpilco.systems.render import draw_cartpole
 from simpilco.systems.spec import CostSpec, Physics, SuccessSpec
@@ -90,7 +91,7 @@ def derivative(x: jax.Array, u: jax.Array, p: CartPoleParams) -> jax.Array:
     (the equations of the module docstring, ``F = u - b dx_c - k x_c``)."""
     xc, dxc, dth, th = x[0], x[1], x[2], x[3]
     M, m, l, g = p.m_cart, p.m_pole, p.l, p.g
-    s, c = jnp.sin(th), jnp.cos(th)
+    s, c = sincos(th)
     force = u[0] - p.b * dxc + band_force(xc, p)
     ddx = (4.0 * force + 3.0 * m * g * s * c + 2.0 * m * l * dth**2 * s) / (
         4.0 * (M + m) - 3.0 * m * c**2

@@ -38,6 +38,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import simpilco._x64  # noqa: F401  (float64 before any array)
+from simpilco.sincos import sincos
 from simpilco.systems.configs import PendulumSpringConfig
 from simpilco.systems.render import draw_pendulum
 from simpilco.systems.spec import CostSpec, Physics, SuccessSpec
@@ -76,9 +77,13 @@ def params(cfg: PendulumSpringConfig) -> PendulumParams:
     return PendulumParams(m=cfg.m, l=cfg.l, b=cfg.b, g=cfg.g, k=cfg.k, delta=cfg.delta)
 
 
+def _compression(cos_phi, p: PendulumParams) -> jax.Array:
+    return jnp.maximum(0.0, p.l * (-cos_phi - jnp.cos(p.delta)))
+
+
 def spring_compression(phi, p: PendulumParams) -> jax.Array:
     """Compression ``c = max(0, l(-cos phi - cos delta))`` (m) of the spring."""
-    return jnp.maximum(0.0, p.l * (-jnp.cos(phi) - jnp.cos(p.delta)))
+    return _compression(sincos(phi)[1], p)
 
 
 def spring_force(phi, p: PendulumParams) -> jax.Array:
@@ -86,18 +91,23 @@ def spring_force(phi, p: PendulumParams) -> jax.Array:
     return -p.k * spring_compression(phi, p)
 
 
+def _torque(sin_phi, cos_phi, p: PendulumParams) -> jax.Array:
+    return -p.k * _compression(cos_phi, p) * p.l * sin_phi
+
+
 def spring_torque(phi, p: PendulumParams) -> jax.Array:
     """Torque (N m) of the spring about the pivot: ``-k c l sin(phi)``."""
-    return spring_force(phi, p) * p.l * jnp.sin(phi)
+    return _torque(*sincos(phi), p)
 
 
 def derivative(x: jax.Array, u: jax.Array, p: PendulumParams) -> jax.Array:
     """``d/dt [dphi, phi]`` for state x (2,) and torque u (1,):
     ``ddphi = (u - b dphi - m g l sin(phi) / 2 + tau_s) / (m l^2 / 3)``."""
     dphi, phi = x[0], x[1]
+    s, c = sincos(phi)
     inertia = p.m * p.l**2 / 3.0
-    gravity = 0.5 * p.m * p.g * p.l * jnp.sin(phi)
-    ddphi = (u[0] - p.b * dphi - gravity + spring_torque(phi, p)) / inertia
+    gravity = 0.5 * p.m * p.g * p.l * s
+    ddphi = (u[0] - p.b * dphi - gravity + _torque(s, c, p)) / inertia
     return jnp.stack([ddphi, dphi])
 
 
