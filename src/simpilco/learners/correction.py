@@ -279,6 +279,26 @@ def feature_half_ranges(system, states: np.ndarray) -> np.ndarray:
     return np.append(augmented[list(feature_indices(len(q_reach), angles))], 1.0)
 
 
+def _errors(flat, step: _ForcedStep, shape: tuple[int, int, int], x, u, x_next):
+    """``x_{t+1} - f_W(x_t, u_t)`` for ``flat = [s, vec(W)]`` of ``shape = (S, p, F)``."""
+    scales, p, controls = shape
+    weights = jnp.reshape(flat[scales:], (p, controls))
+    return x_next - jax.vmap(partial(step, weights, flat[:scales]))(x, u)
+
+
+def _scaled(flat, step, shape, x, u, x_next, scale, prior):
+    """The least-squares residuals: the errors over ``scale``, then the prior's ``prior * flat``."""
+    errors = _errors(flat, step, shape, x, u, x_next)
+    return jnp.concatenate([(errors / scale).ravel(), prior * flat])
+
+
+# The step and the shape are static, the data traced: the fit of every iteration of a run
+# (and of a later run, through the persistent cache) reuses the programs of its shapes.
+_errors_program = jax.jit(_errors, static_argnums=(1, 2))
+_scaled_program = jax.jit(_scaled, static_argnums=(1, 2))
+_scaled_jacobian = jax.jit(jax.jacfwd(_scaled), static_argnums=(1, 2))
+
+
 def fit_correction(
     system,
     trajectories: Sequence[tuple[np.ndarray, np.ndarray]],
@@ -300,30 +320,19 @@ def fit_correction(
     x_next = jnp.asarray(np.concatenate([s[1:] for s, _ in trajectories]), dtype=float)
     p = int(_basis(x[0], u[0], angles).shape[0])
     F = u.shape[1]
-
-    def errors(flat):
-        weights = jnp.reshape(flat[S:], (p, F))
-        step = partial(corrected_step, system, weights, held=held, log_scales=flat[:S])
-        return x_next - jax.vmap(step)(x, u)
-
-    zero = jnp.zeros(S + p * F)
-    before = np.asarray(errors(zero))
+    step, shape = _ForcedStep(system, held), (S, p, F)
+    before = np.asarray(_errors_program(jnp.zeros(S + p * F), step, shape, x, u, x_next))
     scale = jnp.asarray(np.maximum(before.std(0), _SPREAD_FLOOR))
     reach = prior_weight**0.5 * feature_half_ranges(system, np.asarray(x)) / system.u_max
     force_prior = np.sqrt(np.maximum(np.repeat(reach**2, F), RIDGE))
     prior = jnp.asarray(np.concatenate([np.full(S, 1.0 / SCALE_PRIOR_STD), force_prior]))
-
-    def scaled(flat):
-        return jnp.concatenate([(errors(flat) / scale).ravel(), prior * flat])
-
-    value = jax.jit(scaled)
-    jacobian = jax.jit(jax.jacfwd(scaled))
+    data = (x, u, x_next, scale, prior)
     solution = least_squares(
-        lambda w: np.asarray(value(jnp.asarray(w))),
+        lambda w: np.asarray(_scaled_program(jnp.asarray(w), step, shape, *data)),
         np.zeros(S + p * F),
-        jac=lambda w: np.asarray(jacobian(jnp.asarray(w))),
+        jac=lambda w: np.asarray(_scaled_jacobian(jnp.asarray(w), step, shape, *data)),
     )
-    after = np.asarray(errors(jnp.asarray(solution.x)))
+    after = np.asarray(_errors_program(jnp.asarray(solution.x), step, shape, x, u, x_next))
     log_scales = solution.x[:S]
     nominal = system.scale_values if S else ()
     parameters = tuple(
