@@ -15,6 +15,7 @@ from tiny_budgets import TINY_RESIDUAL
 
 from simpilco.errors import ConfigError
 from simpilco.learners import LearnerConfig, learn, resume
+from simpilco.learners.compile_watch import COMPILE_EVENT
 from simpilco.learners.correction import CorrectedSystem, corrected_step, fit_correction
 from simpilco.learners.refinement import CONTINUATION_SCALES
 from simpilco.learners.replan import SAMPLED_STARTS
@@ -79,6 +80,25 @@ def test_fit_recovers_the_band_stiffness_and_explains_the_errors():
         assert fit.weights.shape == (7, 1)
         assert fit.weights[CART_POSITION, 0] == pytest.approx(-k, rel=0.1)
         assert np.all(fit.error_std_after[1:3] < fit.error_std_before[1:3] / 5.0)
+
+
+def test_a_second_fit_of_the_same_shapes_compiles_nothing():
+    """Each learned iteration fits the force to new rollouts of the same length: its programs
+    take the data as arguments, so a second fit (other data, the same shapes) reuses them."""
+    system = get_system("cartpole-band/k25")
+    fit_correction(system, random_rollouts(system, 1, seed=1))
+    compiled = []
+
+    def listener(event, seconds, **kwargs):
+        if event == COMPILE_EVENT:
+            compiled.append(seconds)
+
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    try:
+        fit_correction(system, random_rollouts(system, 1, seed=2))
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listener)
+    assert compiled == []
 
 
 def _one_step_errors(system, weights, rollout):

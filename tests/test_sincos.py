@@ -1,4 +1,4 @@
-"""``simpilco.sincos`` against the C library's ``sin`` and ``cos`` (NumPy's), and its derivatives."""
+"""``simpilco.sincos`` against the C library's ``sin`` and ``cos``, and its derivatives."""
 
 from __future__ import annotations
 
@@ -63,9 +63,7 @@ def test_derivatives_are_cos_and_minus_sin():
     np.testing.assert_allclose(dd_sine, -np.sin(x), rtol=0, atol=2.3e-16)
     # forward mode (the linearised propagation's Jacobians) agrees with reverse mode
     forward = jax.jacfwd(lambda t: jnp.stack(sincos(t)))(jnp.asarray(x[:5]))
-    np.testing.assert_allclose(
-        np.asarray(forward)[0], np.diag(np.cos(x[:5])), rtol=0, atol=2.3e-16
-    )
+    np.testing.assert_allclose(np.asarray(forward)[0], np.diag(np.cos(x[:5])), rtol=0, atol=2.3e-16)
 
 
 def test_other_dtypes_use_jax_sin_and_cos():

@@ -28,11 +28,11 @@ for the cosine, with the tail ``y_1`` added to first order) give ``sin r`` and
 Measured against NumPy's ``sin`` and ``cos`` (the C library): at most 1 ulp
 apart for ``|x| < 2^20 pi / 2 = 1.6e6`` (3 % of arguments differ in the last
 bit); beyond it ``n P_k`` rounds and the error is absolute: at most ``1.2e-16``
-up to ``10^9``, ``4e-15`` at ``10^12`` (an angle no physical rollout reaches). The derivative is defined as
-``(cos x, -sin x) dx`` from the same function (a :func:`jax.custom_jvp`), so
-gradients and Jacobians of a model that uses it are those of the exact
-functions to the same accuracy. Arguments that are not float64 go to
-``jnp.sin`` and ``jnp.cos``.
+up to ``10^9``, ``4e-15`` at ``10^12`` (angles no physical rollout reaches).
+The derivative is defined as ``(cos x, -sin x) dx`` from the same function (a
+:func:`jax.custom_jvp`), so gradients and Jacobians of a model that uses it
+are those of the exact functions to the same accuracy. Arguments that are not
+float64 go to ``jnp.sin`` and ``jnp.cos``.
 """
 
 from __future__ import annotations
