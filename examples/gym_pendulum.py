@@ -4,7 +4,7 @@ Run it with::
 
     simpilco learn --system examples/gym_pendulum.py:make_system --learner residual --seed 0
 
-(1, 1 and 2 real rollouts to success for seeds 0, 1, 2 at version 0.9.15; ``--learner
+(1, 1 and 2 real rollouts to success for seeds 0, 1, 2 at version 0.9.16; ``--learner
 difference`` does not learn this task, see ``docs/tutorial.md``.)
 
 **The real system** is ``gymnasium.make("Pendulum-v1")``, untouched: a rod

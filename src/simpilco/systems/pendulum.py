@@ -78,6 +78,7 @@ def params(cfg: PendulumSpringConfig) -> PendulumParams:
 
 
 def _compression(cos_phi, p: PendulumParams) -> jax.Array:
+    """:func:`spring_compression` from ``cos(phi)``."""
     return jnp.maximum(0.0, p.l * (-cos_phi - jnp.cos(p.delta)))
 
 
@@ -92,6 +93,7 @@ def spring_force(phi, p: PendulumParams) -> jax.Array:
 
 
 def _torque(sin_phi, cos_phi, p: PendulumParams) -> jax.Array:
+    """:func:`spring_torque` from ``sin(phi)`` and ``cos(phi)`` (the derivative has both)."""
     return -p.k * _compression(cos_phi, p) * p.l * sin_phi
 
 
