@@ -15,7 +15,7 @@ parts ``P_1 + P_2 + P_3`` and a tail ``P_t``,
     x = n \\tfrac{\\pi}{2} + r, \\qquad r = y_0 + y_1, \\quad |r| \\le \\tfrac{\\pi}{4},
 
 each ``n P_k`` exact for ``|n| < 2^{20}`` and the three subtractions
-compensated (Cody and Waite), so ``y_0 + y_1`` carries ``r`` to about 118 bits.
+compensated (Cody and Waite), so ``y_0 + y_1`` carries ``r`` to about 151 bits.
 On ``[-pi/4, pi/4]`` fdlibm's minimax polynomials (degree 13 for the sine, 14
 for the cosine, with the tail ``y_1`` added to first order) give ``sin r`` and
 ``cos r``, and the quadrant ``n mod 4`` picks and signs them:
