@@ -28,7 +28,6 @@ import statistics
 import time
 
 import cma
-import jax
 import numpy as np
 from _output import print_results
 from jax.flatten_util import ravel_pytree
@@ -37,7 +36,7 @@ from threadpoolctl import threadpool_limits
 from simpilco.engine import RBFPolicy
 from simpilco.engine.residual import simplified_model
 from simpilco.learners.anchored_search import anchored_cma, spread_centres
-from simpilco.learners.compile_watch import COMPILE_EVENT
+from simpilco.learners.compile_watch import compilations
 from simpilco.learners.initial_policy import sampled_costs
 from simpilco.learners.strategies import strategy
 from simpilco.systems import get_system
@@ -87,26 +86,17 @@ def pycma_ms(name: str, generations: int = 200) -> dict:
 def search_start(name: str) -> dict:
     system = get_system(name)
     policy = _policy(system)
-    compiled: list[float] = []
-
-    def listener(event: str, seconds: float, **_) -> None:
-        if event == COMPILE_EVENT:
-            compiled.append(seconds)
-
     first: list[float] = []
-    jax.monitoring.register_event_duration_secs_listener(listener)
     clock = time.perf_counter()
-    try:
+    with compilations() as compiled:
         anchored_cma(
             system, policy, seed=1, sigma=1.0, popsize=40, generations=3,
             callback=lambda g, f: first.append(time.perf_counter() - clock) if g == 1 else None,
         )  # fmt: skip
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listener)
     return {
         "first_generation_s": first[0],
         "programs_compiled": len(compiled),
-        "compile_s": sum(compiled),
+        "compile_s": sum(seconds for _, seconds in compiled),
     }
 
 

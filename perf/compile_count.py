@@ -34,7 +34,7 @@ from _output import print_results
 
 from simpilco.learners import learn
 from simpilco.learners.cache import enable_compilation_cache
-from simpilco.learners.compile_watch import COMPILE_EVENT
+from simpilco.learners.compile_watch import compilations
 
 _HIT = re.compile(r"Persistent compilation cache hit for '([^']+)'")
 
@@ -54,13 +54,7 @@ class _Hits(logging.Handler):
 
 def count_compilations(system: str, learner: str, seed: int, options: dict) -> dict:
     """The module docstring's figures for one run of ``learner`` on ``system``."""
-    compiles: list[tuple[str, float]] = []
-
-    def finished(event: str, seconds: float, *, fun_name: str = "?", **_) -> None:
-        if event == COMPILE_EVENT:
-            compiles.append((fun_name, seconds))
-
-    with tempfile.TemporaryDirectory() as folder:
+    with tempfile.TemporaryDirectory() as folder, compilations() as compiles:
         os.environ["SIMPILCO_JAX_CACHE"] = str(Path(folder) / "cache")
         enable_compilation_cache()
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
@@ -68,7 +62,6 @@ def count_compilations(system: str, learner: str, seed: int, options: dict) -> d
         compiler_log = logging.getLogger("jax._src.compiler")
         compiler_log.addHandler(hits)
         compiler_log.setLevel(logging.DEBUG)
-        jax.monitoring.register_event_duration_secs_listener(finished)
         clock = time.perf_counter()
         result = learn(system, learner, seed, Path(folder) / "run", quiet=True, **options)
         wall = time.perf_counter() - clock

@@ -15,7 +15,7 @@ from tiny_budgets import TINY_RESIDUAL
 
 from simpilco.errors import ConfigError
 from simpilco.learners import LearnerConfig, learn, resume
-from simpilco.learners.compile_watch import COMPILE_EVENT
+from simpilco.learners.compile_watch import compilations
 from simpilco.learners.correction import CorrectedSystem, corrected_step, fit_correction
 from simpilco.learners.refinement import CONTINUATION_SCALES
 from simpilco.learners.replan import SAMPLED_STARTS
@@ -87,17 +87,8 @@ def test_a_second_fit_of_the_same_shapes_compiles_nothing():
     take the data as arguments, so a second fit (other data, the same shapes) reuses them."""
     system = get_system("cartpole-band/k25")
     fit_correction(system, random_rollouts(system, 1, seed=1))
-    compiled = []
-
-    def listener(event, seconds, **kwargs):
-        if event == COMPILE_EVENT:
-            compiled.append(seconds)
-
-    jax.monitoring.register_event_duration_secs_listener(listener)
-    try:
+    with compilations() as compiled:
         fit_correction(system, random_rollouts(system, 1, seed=2))
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listener)
     assert compiled == []
 
 

@@ -11,14 +11,38 @@ and in how long.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 import jax
 
 from simpilco.learners.progress import Reporter
 
-__all__ = ["COMPILE_EVENT", "CompileWatch"]
+__all__ = ["COMPILE_EVENT", "CompileWatch", "compilations"]
 
 COMPILE_EVENT = "/jax/core/compile/backend_compile_duration"
 """The :mod:`jax.monitoring` event of one XLA compilation."""
+
+
+def _program(kwargs) -> str:
+    return str(kwargs.get("fun_name", "a program"))
+
+
+@contextmanager
+def compilations() -> Iterator[list[tuple[str, float]]]:
+    """While open, every compilation that finishes, as ``(program, seconds)`` in the list it
+    yields (for counting them: benchmarks, and tests that a program is compiled only once)."""
+    finished: list[tuple[str, float]] = []
+
+    def listener(event: str, seconds: float, **kwargs) -> None:
+        if event == COMPILE_EVENT:
+            finished.append((_program(kwargs), seconds))
+
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    try:
+        yield finished
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listener)
 
 
 class CompileWatch:
@@ -38,8 +62,8 @@ class CompileWatch:
 
     def _started(self, event: str, value: float, **kwargs) -> None:
         if event == COMPILE_EVENT:
-            self.reporter.compiling(str(kwargs.get("fun_name", "a program")))
+            self.reporter.compiling(_program(kwargs))
 
     def _finished(self, event: str, seconds: float, **kwargs) -> None:
         if event == COMPILE_EVENT:
-            self.reporter.compiled(str(kwargs.get("fun_name", "a program")), seconds)
+            self.reporter.compiled(_program(kwargs), seconds)
