@@ -92,12 +92,13 @@ def population_ms(name: str, rounds: int, around: Path | None) -> dict:
     starts = jnp.asarray(np.vstack([system.init_mean, system.sample_initial_states(rng, 15)]))
     sat = SaturatingCost.from_spec(system.cost)
     physics = importlib.import_module(system.model.derivative.__module__)
-    static = (policy, system.horizon, tuple(system.angle_indices))
+    angles = tuple(system.angle_indices)
 
     def compiled():
         model = simplified_model(system.simplified_step)
         clock = time.perf_counter()
-        program = _mean_costs.lower(model, static[0], flats, starts, sat, *static[1:]).compile()
+        lowered = _mean_costs.lower(model, policy, flats, starts, sat, system.horizon, angles)
+        program = lowered.compile()
         return program, model, time.perf_counter() - clock
 
     programs = {}

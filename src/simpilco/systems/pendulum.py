@@ -87,14 +87,19 @@ def spring_compression(phi, p: PendulumParams) -> jax.Array:
     return _compression(sincos(phi)[1], p)
 
 
+def _force(cos_phi, p: PendulumParams) -> jax.Array:
+    """:func:`spring_force` from ``cos(phi)``."""
+    return -p.k * _compression(cos_phi, p)
+
+
 def spring_force(phi, p: PendulumParams) -> jax.Array:
     """Vertical force (N) of the spring on the tip: ``-k c`` (down), 0 out of contact."""
-    return -p.k * spring_compression(phi, p)
+    return _force(sincos(phi)[1], p)
 
 
 def _torque(sin_phi, cos_phi, p: PendulumParams) -> jax.Array:
     """:func:`spring_torque` from ``sin(phi)`` and ``cos(phi)`` (the derivative has both)."""
-    return -p.k * _compression(cos_phi, p) * p.l * sin_phi
+    return _force(cos_phi, p) * p.l * sin_phi
 
 
 def spring_torque(phi, p: PendulumParams) -> jax.Array:
