@@ -193,6 +193,7 @@ def test_residual_run_on_a_tiny_budget(tiny_run):
         assert z["predicted_means"].shape == (11, 2)
 
 
+@pytest.mark.slow
 def test_a_run_predicted_again_from_its_files_reproduces_what_it_saved(tiny_run):
     """perf/repredict.py rebuilds an iteration's model from the run directory alone: the
     variant the run was made with gives back its saved J and its recorded coverage."""
@@ -279,6 +280,7 @@ def test_the_candidates_of_the_sampled_choice_are_saved_and_scored_again(tiny_ru
     assert entry["rules"]["best"]["real_success"] == best
 
 
+@pytest.mark.slow
 def test_the_particle_search_scores_as_the_sampled_choice_with_exact_gradients(tiny_run):
     """perf/particle_search.py's ``mean`` objective, built from the replayed iteration, is the
     sampled choice's score of the same model and starts
