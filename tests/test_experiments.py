@@ -17,9 +17,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import cma
 import jax
 import numpy as np
 import pytest
+import scipy
 
 import simpilco
 from simpilco.cli import main
@@ -579,6 +581,7 @@ def test_report_tables_targets_csv_and_figures(tmp_path):
     )
     devices = jax.devices()  # the last command's machine is this one
     assert f"backend {jax.default_backend()}, {len(devices)} x {devices[0].device_kind})" in report
+    assert f"NumPy {np.__version__}, SciPy {scipy.__version__}, cma {cma.__version__}." in report
     assert "Runs at once: 2, then 1 (" in report
     assert f"cart-poles, {settings.wall_budget:g} s, then 9000 s of wall-clock time." in report
     # the thesis' table for k100 beside ours (wall: 2 x 50, 2 x 51, 3 x 52 s)
@@ -868,6 +871,27 @@ def test_the_report_gives_the_real_interaction_in_the_systems_time_unit(tmp_path
     assert "| real interaction (steps) | wall (s) |" in table[0]
     row = next(line for line in table if line.startswith("| `residual`"))
     assert "| 400 |" in row  # two rollouts of 40 periods of 5 steps
+
+
+def test_the_machine_record_tells_cpus_of_one_model_name_apart():
+    """Two virtual machines both named ``AMD EPYC`` ran the same seed to other costs: the
+    record names the first processor's family, model and widest vector instruction set, and
+    falls back to the platform's name where ``/proc/cpuinfo`` has none (an ARM board)."""
+
+    def processor(family: int, flags: str) -> str:
+        return (f"processor\t: 0\nvendor_id\t: AuthenticAMD\ncpu family\t: {family}\n"
+                f"model\t\t: 2\nmodel name\t: AMD EPYC\nflags\t\t: fpu {flags} sse2\n")  # fmt: skip
+
+    zen5 = processor(26, "avx avx2 avx512f")
+    older = processor(25, "avx avx2")
+    described = machine_module.cpu_description(zen5 + "\n" + older, "x86_64")
+    assert described == "AMD EPYC (family 26, model 2, AVX-512)"
+    assert machine_module.cpu_description(older + "\n" + zen5, "x86_64") == (
+        "AMD EPYC (family 25, model 2, AVX2)"
+    )
+    arm = "processor\t: 0\nFeatures\t: fp asimd neon\nCPU part\t: 0xd0c\n"
+    assert machine_module.cpu_description(arm, "aarch64") == "aarch64 (NEON)"
+    assert machine_module.cpu_description("", "aarch64") == "aarch64"
 
 
 def test_the_machine_record_names_the_version_and_the_commit_that_ran(tmp_path):

@@ -8,7 +8,7 @@ import subprocess
 from pathlib import Path
 from typing import Any
 
-__all__ = ["machine_info", "source_commit"]
+__all__ = ["cpu_description", "machine_info", "source_commit"]
 
 
 def source_commit() -> str | None:
@@ -32,22 +32,48 @@ def source_commit() -> str | None:
     return commit + ("+" if changed else "")
 
 
+_VECTOR_SETS = (("avx512f", "AVX-512"), ("avx2", "AVX2"), ("avx", "AVX"), ("neon", "NEON"))
+"""The ``/proc/cpuinfo`` flag of each vector instruction set, widest first, and its name."""
+
+
+def cpu_description(cpuinfo: str, fallback: str) -> str:
+    """The first processor of ``/proc/cpuinfo``'s text: its model name, family and model
+    numbers and its widest vector instruction set (``"AMD EPYC (family 26, model 2,
+    AVX-512)"``); ``fallback`` for the name where the text has none.
+
+    XLA compiles for the CPU it runs on, so a run repeats to the last digit on a CPU of the
+    same kind only: two machines both named ``AMD EPYC`` gave other costs to the same seed.
+    """
+    fields: dict[str, str] = {}
+    for line in cpuinfo.splitlines():
+        key, colon, value = line.partition(":")
+        if not line.strip() and fields:
+            break  # the first processor's block ends at its blank line
+        if colon:
+            fields.setdefault(key.strip(), value.strip())
+    flags = (fields.get("flags") or fields.get("Features") or "").split()
+    detail = [f"family {fields['cpu family']}"] if "cpu family" in fields else []
+    detail += [f"model {fields['model']}"] if "model" in fields else []
+    detail += [name for flag, name in _VECTOR_SETS if flag in flags][:1]
+    name = fields.get("model name", fallback)
+    return f"{name} ({', '.join(detail)})" if detail else name
+
+
 def machine_info() -> dict[str, Any]:
     """The machine and software the runs ran on, simpilco's version and commit included."""
+    import cma
     import jax
     import jaxlib
     import numpy
+    import scipy
 
     import simpilco
 
-    cpu = platform.processor() or platform.machine()
+    fallback = platform.processor() or platform.machine()
     try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
+        cpu = cpu_description(Path("/proc/cpuinfo").read_text(), fallback)
     except OSError:
-        pass
+        cpu = fallback
     cache = os.environ.get("SIMPILCO_JAX_CACHE", "") or "~/.cache/simpilco/jax"
     devices = jax.devices()
     return {
@@ -60,6 +86,8 @@ def machine_info() -> dict[str, Any]:
         "jax": jax.__version__,
         "jaxlib": jaxlib.__version__,
         "numpy": numpy.__version__,
+        "scipy": scipy.__version__,
+        "cma": cma.__version__,
         "jax_backend": jax.default_backend(),
         "jax_devices": f"{len(devices)} x {devices[0].device_kind}",
         "jax_compilation_cache": cache,

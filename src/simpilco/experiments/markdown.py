@@ -156,6 +156,12 @@ def _devices(machine: dict[str, Any]) -> str:
     return f", {machine['jax_devices']}" if machine.get("jax_devices") else ""
 
 
+def _solvers(machine: dict[str, Any]) -> str:
+    """``", SciPy 1.17.1, cma 4.6.0"``, or ``""`` in a record written before they were."""
+    named = [("SciPy", machine.get("scipy")), ("cma", machine.get("cma"))]
+    return "".join(f", {name} {version}" for name, version in named if version)
+
+
 def _machine_lines(settings: dict[str, Any] | None) -> list[str]:
     invocations = (settings or {}).get("invocations") or []
     if invocations:
@@ -169,7 +175,7 @@ def _machine_lines(settings: dict[str, Any] | None) -> list[str]:
         f"{machine['cpu_count']} CPUs; Python {machine['python']}, JAX {machine['jax']} "
         f"(jaxlib {machine['jaxlib']}, backend {machine['jax_backend']}"
         f"{_devices(machine)}), "
-        f"NumPy {machine['numpy']}.",
+        f"NumPy {machine['numpy']}{_solvers(machine)}.",
         "",
         "Wall time is each run's own, from its `summary.json`: GP training, policy "
         "optimisation (CMA-ES included) and the rest (real rollouts, bookkeeping); process "
