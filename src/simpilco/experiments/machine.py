@@ -41,8 +41,8 @@ def cpu_description(cpuinfo: str, fallback: str) -> str:
     numbers and its widest vector instruction set (``"AMD EPYC (family 26, model 2,
     AVX-512)"``); ``fallback`` for the name where the text has none.
 
-    XLA compiles for the CPU it runs on, so a run repeats to the last digit on a CPU of the
-    same kind only: two machines both named ``AMD EPYC`` gave other costs to the same seed.
+    XLA compiles for the CPU it runs on, so a run need not repeat to the last digit on
+    another CPU: two machines both named ``AMD EPYC`` gave other costs to the same seed.
     """
     fields: dict[str, str] = {}
     for line in cpuinfo.splitlines():
