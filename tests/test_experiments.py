@@ -891,6 +891,8 @@ def test_the_machine_record_tells_cpus_of_one_model_name_apart():
     )
     arm = "processor\t: 0\nFeatures\t: fp asimd neon\nCPU part\t: 0xd0c\n"
     assert machine_module.cpu_description(arm, "aarch64") == "aarch64 (NEON)"
+    aarch64 = "processor\t: 0\nFeatures\t: fp asimd evtstrm aes crc32\nCPU part\t: 0xd0c\n"
+    assert machine_module.cpu_description(aarch64, "aarch64") == "aarch64 (ASIMD)"
     assert machine_module.cpu_description("", "aarch64") == "aarch64"
 
 

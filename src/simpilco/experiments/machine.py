@@ -32,8 +32,16 @@ def source_commit() -> str | None:
     return commit + ("+" if changed else "")
 
 
-_VECTOR_SETS = (("avx512f", "AVX-512"), ("avx2", "AVX2"), ("avx", "AVX"), ("neon", "NEON"))
-"""The ``/proc/cpuinfo`` flag of each vector instruction set, widest first, and its name."""
+_VECTOR_SETS = (
+    ("avx512f", "AVX-512"),
+    ("avx2", "AVX2"),
+    ("avx", "AVX"),
+    ("sve", "SVE"),
+    ("neon", "NEON"),
+    ("asimd", "ASIMD"),
+)
+"""The ``/proc/cpuinfo`` flag of each vector instruction set, widest first, and its name
+(64-bit ARM kernels list NEON as ``asimd``, 32-bit ones as ``neon``)."""
 
 
 def cpu_description(cpuinfo: str, fallback: str) -> str:
