@@ -1,17 +1,13 @@
-"""What every timing script prints: its results as JSON, with the machine and JAX version."""
+"""What every timing script prints: its results as JSON, with the machine they ran on."""
 
 from __future__ import annotations
 
 import json
-import platform
 
-import jax
+from simpilco.experiments.machine import machine_info
 
 
 def print_results(results: dict) -> None:
-    """Print ``results`` plus ``machine`` and ``jax`` as indented JSON on stdout."""
-    machine = (
-        f"{platform.processor() or platform.machine()}, {jax.device_count()} "
-        f"{jax.default_backend()} device(s)"
-    )
-    print(json.dumps({**results, "machine": machine, "jax": jax.__version__}, indent=1))
+    """Print ``results`` plus ``machine`` (:func:`~simpilco.experiments.machine.machine_info`:
+    processor, versions, commit) as indented JSON on stdout."""
+    print(json.dumps({**results, "machine": machine_info()}, indent=1))

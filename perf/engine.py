@@ -46,7 +46,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import statistics
 import sys
 import time
@@ -70,6 +69,7 @@ from simpilco.engine import (
     zero_reference,
 )
 from simpilco.engine.gp import initial_hyperparameters
+from simpilco.experiments.machine import machine_info
 
 CASES = {
     # name: (system, outputs E = state dim, training points n, horizon H, centres N)
@@ -422,12 +422,7 @@ def main(argv=None) -> int:
         "benchmark": "simpilco.engine evaluate_policy: J and J + dJ/dtheta",
         "command": "python perf/engine.py " + " ".join(argv or sys.argv[1:]),
         "machine": {
-            "platform": platform.platform(),
-            "processor": platform.processor() or platform.machine(),
-            "cpu_count": os.cpu_count(),
-            "jax": jax.__version__,
-            "backend": jax.default_backend(),
-            "devices": [str(d) for d in jax.devices()],
+            **machine_info(),
             "x64": bool(jax.config.jax_enable_x64),
             # other processes on the machine distort the timings; see the load
             "load_average_before": list(load_before),

@@ -35,8 +35,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import statistics
 import sys
 import time
@@ -59,6 +57,7 @@ from simpilco.engine import (
     make_data,
     select_inducing_inputs,
 )
+from simpilco.experiments.machine import machine_info
 from simpilco.learners.config import LearnerConfig
 from simpilco.learners.frame import ModelFrame
 from simpilco.learners.loop import run_centres
@@ -182,11 +181,7 @@ def main() -> None:
                 "run": args.run,
                 "horizon": system.horizon,
                 "inducing": args.inducing,
-                "machine": {
-                    "platform": platform.platform(),
-                    "cpus": os.cpu_count(),
-                    "jax": jax.__version__,
-                },
+                "machine": machine_info(),
                 "results": results,
             },
             indent=2,
