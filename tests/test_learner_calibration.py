@@ -17,6 +17,7 @@ from tiny_budgets import TINY_RESIDUAL
 from simpilco.errors import ConfigError
 from simpilco.learners import LearnerConfig, learn
 from simpilco.learners.correction import CorrectedSystem, fit_correction
+from simpilco.learners.correction_choice import AUTO_SHARE
 from simpilco.learners.strategies.residual import Residual
 from simpilco.systems import CalibratableSystem, get_system
 
@@ -92,6 +93,31 @@ def test_the_residual_model_carries_the_scales_it_fitted_into_its_records():
         system, {"correction_weights": learned.arrays["correction_weights"]}
     )
     assert not np.allclose(without.simplified_step(x, u), stored.simplified_step(x, u))
+
+
+@pytest.mark.parametrize(
+    ("name", "scales"),
+    [
+        ("cartpole-mismatch/k25", ["m_cart", "m_pole", "l"]),  # masses and length wrong
+        ("cartpole-band/k50", []),  # masses and length right, a band the force expresses
+        ("mountain-car", []),  # no scales named
+    ],
+)
+def test_auto_refits_the_scales_where_the_simplified_model_has_them_wrong(name, scales):
+    """``correction = "auto"`` keeps the refitted masses and lengths where the simplified
+    model's are wrong and the force alone where they are right or not named; ``"parameters"``
+    would be refused on ``mountain-car``."""
+    config = LearnerConfig.build(learner="residual", correction="auto")
+    system = get_system(name)
+    Residual().check(config, system)
+    records = [SimpleNamespace(trajectory=t) for t in random_rollouts(system, 1, seed=5)]
+    learned = Residual().learn_model(SimpleNamespace(config=config, system=system), None, records)
+    fitted, choice = learned.metrics["correction"], learned.metrics["correction_choice"]
+    assert [scale for scale, _ in fitted["parameters"]] == scales
+    assert choice["chosen"] == ("parameters" if scales else "force")
+    if isinstance(system, CalibratableSystem):  # both fits made and recorded
+        kept = choice["unexplained_parameters"] <= AUTO_SHARE * choice["unexplained_force"]
+        assert kept == bool(scales)
 
 
 @pytest.mark.slow

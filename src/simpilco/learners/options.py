@@ -52,9 +52,11 @@ MOMENT_METHODS = ("linearise", "unscented")
 """How ``residual`` pushes a Gaussian through the simplified model
 (:mod:`simpilco.engine.residual`)."""
 
-CORRECTIONS = ("force", "parameters", "none")
+CORRECTIONS = ("auto", "force", "parameters", "none")
 """``residual``'s model corrections: a fitted force (:mod:`simpilco.learners.correction`),
-the force with the simplified model's masses and lengths refitted, or none."""
+the force with the simplified model's masses and lengths refitted, or none; ``auto``
+fits both and keeps the refit where it explains what the force leaves
+(:mod:`simpilco.learners.correction_choice`)."""
 
 REPLAN_SELECTIONS = ("predicted", "sampled")
 """How ``residual``'s replanned search picks the policy to run."""
@@ -144,10 +146,12 @@ class ResidualOptions:
         choices=MOMENT_METHODS,
     )
     correction: str = option_field(
-        "force",
+        "auto",
         "fit a force on the actuated coordinates to the real data before the GP is trained "
         "(force), the force and the simplified model's masses and lengths (parameters; a "
-        "built-in system), or train the GP on the simplified model's own errors (none)",
+        "system that names them, as the built-in ones do), both and keep the masses and "
+        "lengths where they leave at most half the one-step error the force alone leaves "
+        "(auto), or train the GP on the simplified model's own errors (none)",
         choices=CORRECTIONS,
     )
     held_force: bool = option_field(

@@ -3,10 +3,11 @@
 The same first policy as ``difference``; then the ``pilco`` loop on the
 model ``x_{t+1} = f_W(x_t, u_t) + g(x_t, u_t)``: ``f_W`` the simplified model
 with a force fitted to the real data (:mod:`~simpilco.learners.correction`;
-``correction = "parameters"``: with the model's masses and lengths refitted too;
-``"none"``: ``f`` itself), ``g`` a GP on the residuals
-``x_{t+1} - f_W(x_t, u_t)`` of every real transition, as a function of the
-absolute state and control (:class:`~simpilco.learners.residual.ResidualFrame`).
+``correction = "parameters"``, and ``"auto"``, the default, where the data call for it:
+with the model's masses and lengths refitted too,
+:mod:`~simpilco.learners.correction_choice`; ``"none"``: ``f`` itself),
+``g`` a GP on the residuals ``x_{t+1} - f_W(x_t, u_t)`` of every real transition, as a
+function of the absolute state and control (:class:`~simpilco.learners.residual.ResidualFrame`).
 With ``noisy_observations`` the policy in the prediction acts, as the real one
 does, on a measured state: the latent state plus the observation noise the
 trained GP implies (:func:`~simpilco.learners.model_fit.observation_noise`).
@@ -27,7 +28,8 @@ from dataclasses import replace
 
 from simpilco.learners.config import LearnerConfig
 from simpilco.learners.context import LearningContext
-from simpilco.learners.correction import CorrectedSystem, fit_correction, scale_names
+from simpilco.learners.correction import CorrectedSystem, scale_names
+from simpilco.learners.correction_choice import fit_chosen_correction
 from simpilco.learners.model_fit import FittedGP, observation_noise
 from simpilco.learners.policy_search import evaluate, lbfgs_search
 from simpilco.learners.replan import WARM_PART, replan
@@ -56,7 +58,8 @@ class Residual:
         return 100 if system.state_dim == 4 else 20
 
     def check(self, config: LearnerConfig, system) -> None:
-        """``correction = "parameters"`` needs a system that names its masses and lengths."""
+        """``correction = "parameters"`` needs a system that names its masses and lengths
+        (``"auto"`` fits the force alone on one that does not)."""
         if config.options.correction == "parameters":
             scale_names(system)
 
@@ -71,11 +74,8 @@ class Residual:
             return LearnedModel(
                 ResidualFrame.for_system(ctx.system, options.residual_moments), ctx.system
             )
-        correction = fit_correction(
-            ctx.system,
-            [r.trajectory for r in records],
-            held=options.held_force,
-            calibrate=options.correction == "parameters",
+        correction, choice = fit_chosen_correction(
+            ctx.system, [r.trajectory for r in records], options.correction, options.held_force
         )
         corrected = CorrectedSystem(
             ctx.system, correction.weights, options.held_force, correction.log_scales
@@ -87,7 +87,7 @@ class Residual:
                 "correction_weights": correction.weights,
                 "correction_log_scales": correction.log_scales,
             },
-            metrics={"correction": correction._asdict()},
+            metrics={"correction": correction._asdict(), "correction_choice": choice._asdict()},
         )
 
     def improve(self, ctx, learned: LearnedModel, gp: FittedGP, start, index: int) -> Improvement:

@@ -1,0 +1,87 @@
+"""Which correction ``residual`` fits: the force alone, or the force and the model's scales.
+
+A force where the control acts (:mod:`simpilco.learners.correction`) expresses a band, a
+spring or friction on the actuated coordinates; a wrong mass or length changes every
+coordinate's acceleration and needs the simplified model's scales refitted too. Which of
+the two a system's error is, the data tell. Each fit leaves a share of the uncorrected
+one-step error variance,
+
+.. math::  u = \\frac 1 D \\sum_{i=1}^D \\Big(\\frac{\\sigma_i^{after}}{\\sigma_i^{before}}\\Big)^2,
+
+``sigma^before`` the spread of ``x_{t+1} - f_0(x_t, u_t)``, ``sigma^after`` that of
+``x_{t+1} - f_W(x_t, u_t)``. With ``correction = "auto"`` (the default) a system that names
+its masses and lengths gets both fits, and the scales are kept when they leave at most
+:data:`AUTO_SHARE` of what the force alone leaves, ``u_parameters <= 0.5 u_force``; a system
+that names none gets the force.
+
+The scales cost little to fit, but where they explain nothing they still move, and every
+later search differs: on ``cartpole-band/k50`` (the simplified model's masses and length
+right) the refit took the masses to 0.45-0.49 kg (real 0.5) while leaving
+``u_parameters / u_force = 0.99-1.0`` in every iteration of 20 runs at version 0.9.16. On
+``cartpole-mismatch/k25`` (simplified masses 0.65 and 0.375 kg, length 0.625 m; real 0.5
+each) the ratio was 0.13-0.37 in every iteration of 20 runs, the fitted values 0.43-0.52 kg
+and 0.50-0.51 m. ``"force"`` and ``"parameters"`` fit one of the two whatever the data say.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+
+from simpilco.learners.correction import Correction, fit_correction
+from simpilco.systems.protocols import CalibratableSystem
+
+__all__ = ["AUTO_SHARE", "CorrectionChoice", "fit_chosen_correction", "unexplained_share"]
+
+AUTO_SHARE = 0.5
+"""``auto`` keeps the scales when they leave at most this share of what the force leaves."""
+
+
+class CorrectionChoice(NamedTuple):
+    """What ``correction`` fitted and kept (a ``metrics.jsonl`` entry).
+
+    Attributes:
+        chosen: ``"force"`` or ``"parameters"``.
+        unexplained_force: ``u`` of the force alone (``None``: not fitted).
+        unexplained_parameters: ``u`` of the force with the scales (``None``: not fitted).
+    """
+
+    chosen: str
+    unexplained_force: float | None
+    unexplained_parameters: float | None
+
+
+def unexplained_share(correction: Correction) -> float:
+    """``u`` of the module docstring: the share of the uncorrected error variance left."""
+    before = np.maximum(correction.error_std_before, np.finfo(float).tiny)
+    return float(np.mean((correction.error_std_after / before) ** 2))
+
+
+def fit_chosen_correction(
+    system,
+    trajectories: Sequence[tuple[np.ndarray, np.ndarray]],
+    correction: str,
+    held: bool = False,
+) -> tuple[Correction, CorrectionChoice]:
+    """The fit that ``correction`` (``"auto"``, ``"force"`` or ``"parameters"``) asks for on
+    ``trajectories``, and the record of the choice.
+
+    Raises:
+        ConfigError: ``"parameters"`` on a system that names no scales.
+    """
+    names = system.scale_parameters if isinstance(system, CalibratableSystem) else ()
+    force = None
+    if correction != "parameters":
+        force = fit_correction(system, trajectories, held=held)
+        if correction == "force" or not names:
+            return force, CorrectionChoice("force", unexplained_share(force), None)
+    scaled = fit_correction(system, trajectories, held=held, calibrate=True)
+    left = unexplained_share(scaled)
+    if force is None:
+        return scaled, CorrectionChoice("parameters", None, left)
+    left_by_force = unexplained_share(force)
+    keep = left <= AUTO_SHARE * left_by_force
+    chosen = (scaled, "parameters") if keep else (force, "force")
+    return chosen[0], CorrectionChoice(chosen[1], left_by_force, left)
