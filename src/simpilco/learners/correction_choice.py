@@ -15,12 +15,16 @@ its masses and lengths gets both fits, and the scales are kept when they leave a
 that names none gets the force.
 
 The scales cost little to fit, but where they explain nothing they still move, and every
-later search differs: on ``cartpole-band/k50`` (the simplified model's masses and length
-right) the refit took the masses to 0.45-0.49 kg (real 0.5) while leaving
-``u_parameters / u_force = 0.99-1.0`` in every iteration of 20 runs at version 0.9.16. On
-``cartpole-mismatch/k25`` (simplified masses 0.65 and 0.375 kg, length 0.625 m; real 0.5
-each) the ratio was 0.13-0.37 in every iteration of 20 runs, the fitted values 0.43-0.52 kg
-and 0.50-0.51 m. ``"force"`` and ``"parameters"`` fit one of the two whatever the data say.
+later search differs. Replayed on the data of every learned iteration of the 20-seed sweeps of
+version 0.9.16 and 0.9.17 (``perf``-style, from the run directories): on ``cartpole-band/k50``,
+whose simplified masses and length are right, the refit took the masses to 0.43-0.49 kg (real
+0.5) and left ``u_parameters / u_force = 0.96-1.01`` (45 iterations); forced on by
+``"parameters"``, seeds 0-6 needed 7, 2, 2, 5, 3, 4 and 6 real rollouts against 4, 2, 3, 3, 3,
+3 and 2 with the force alone. On ``cartpole-mismatch/k25`` (simplified masses 0.65 and 0.375 kg,
+length 0.625 m; real 0.5 each) the ratio was 0.12-0.37 (93 iterations of the force's and the
+refit's sweeps), the fitted values 0.41-0.52 kg and 0.50-0.51 m, and the refit's 20 runs
+needed a median of 2 real rollouts against 4. ``"force"`` and ``"parameters"`` fit one of the
+two whatever the data say.
 """
 
 from __future__ import annotations
