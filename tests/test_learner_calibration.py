@@ -16,8 +16,8 @@ from tiny_budgets import TINY_RESIDUAL
 
 from simpilco.errors import ConfigError
 from simpilco.learners import LearnerConfig, learn
-from simpilco.learners.correction import CorrectedSystem, fit_correction
-from simpilco.learners.correction_choice import AUTO_SHARE
+from simpilco.learners.correction import CorrectedSystem, Correction, fit_correction
+from simpilco.learners.correction_choice import AUTO_SHARE, unexplained_share
 from simpilco.learners.strategies.residual import Residual
 from simpilco.systems import CalibratableSystem, get_system
 
@@ -118,6 +118,20 @@ def test_auto_refits_the_scales_where_the_simplified_model_has_them_wrong(name, 
     if isinstance(system, CalibratableSystem):  # both fits made and recorded
         kept = choice["unexplained_parameters"] <= AUTO_SHARE * choice["unexplained_force"]
         assert kept == bool(scales)
+
+
+def test_a_coordinate_the_model_gets_exactly_does_not_swamp_the_share_left():
+    """``u`` averages each coordinate's remaining share of the uncorrected error variance; a
+    coordinate with no error before the fit (rounding noise after it) counts as none left,
+    as the fit's own scaling has it, instead of dividing by zero."""
+    fitted = Correction(
+        weights=np.zeros((1, 1)),
+        error_std_before=np.array([2.0, 0.0]),
+        error_std_after=np.array([1.0, 1e-16]),
+        log_scales=np.zeros(0),
+        parameters=(),
+    )
+    assert unexplained_share(fitted) == pytest.approx((0.25 + 0.0) / 2)
 
 
 @pytest.mark.slow

@@ -457,7 +457,8 @@ def test_continuing_every_run_offers_each_runs_candidates_and_replays_so(tiny_ru
 def test_correction_options_are_checked_and_older_runs_keep_their_model():
     with pytest.raises(ConfigError, match="replan_select must be one of predicted, sampled"):
         LearnerConfig.build(learner="residual", replan_select="best")
-    with pytest.raises(ConfigError, match="correction must be one of force, parameters, none"):
+    choices = "auto, force, parameters, none"
+    with pytest.raises(ConfigError, match=f"correction must be one of {choices}"):
         LearnerConfig.build(learner="residual", correction="spring")
     with pytest.raises(ConfigError, match="replan must be true or false"):
         LearnerConfig.build(learner="residual", replan="yes")
@@ -474,7 +475,7 @@ def test_correction_options_are_checked_and_older_runs_keep_their_model():
     assert unheld.replan_select == "predicted"
     assert unheld.warm_from_first  # refined the first policy by L-BFGS too
     default = LearnerConfig.build(learner="residual").options
-    assert (default.correction, default.replan) == ("force", True)
+    assert (default.correction, default.replan) == ("auto", True)
     assert not default.held_force
     assert default.replan_select == "sampled"
     assert default.noisy_observations

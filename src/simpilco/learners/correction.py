@@ -112,6 +112,7 @@ from simpilco.systems.protocols import CalibratableSystem
 __all__ = [
     "Correction",
     "CorrectedSystem",
+    "SPREAD_FLOOR",
     "corrected_step",
     "feature_half_ranges",
     "fit_correction",
@@ -127,7 +128,9 @@ RIDGE = 1e-4
 SCALE_PRIOR_STD = 0.5
 """``sigma_s`` of the module docstring."""
 
-_SPREAD_FLOOR = 1e-6
+SPREAD_FLOOR = 1e-6
+"""The smallest spread an error or a feature is scaled by (a coordinate the simplified model
+gets exactly is not divided by zero)."""
 
 
 class Correction(NamedTuple):
@@ -273,7 +276,7 @@ def feature_half_ranges(system, states: np.ndarray) -> np.ndarray:
     constant 1.
     """
     angles = tuple(system.angle_indices)
-    state_reach = np.maximum(np.abs(states).max(0), _SPREAD_FLOOR)
+    state_reach = np.maximum(np.abs(states).max(0), SPREAD_FLOOR)
     q_reach = np.concatenate([state_reach, np.full(system.control_dim, system.u_max)])
     augmented = np.concatenate([q_reach, np.ones(2 * len(angles))])
     return np.append(augmented[list(feature_indices(len(q_reach), angles))], 1.0)
@@ -322,7 +325,7 @@ def fit_correction(
     F = u.shape[1]
     step, shape = _ForcedStep(system, held), (S, p, F)
     before = np.asarray(_errors_program(jnp.zeros(S + p * F), step, shape, x, u, x_next))
-    scale = jnp.asarray(np.maximum(before.std(0), _SPREAD_FLOOR))
+    scale = jnp.asarray(np.maximum(before.std(0), SPREAD_FLOOR))
     reach = prior_weight**0.5 * feature_half_ranges(system, np.asarray(x)) / system.u_max
     force_prior = np.sqrt(np.maximum(np.repeat(reach**2, F), RIDGE))
     prior = jnp.asarray(np.concatenate([np.full(S, 1.0 / SCALE_PRIOR_STD), force_prior]))

@@ -15,12 +15,12 @@ its masses and lengths gets both fits, and the scales are kept when they leave a
 that names none gets the force.
 
 The scales cost little to fit, but where they explain nothing they still move, and every
-later search differs. Replayed on the data of every learned iteration of the 20-seed sweeps of
-version 0.9.16 and 0.9.17 (``perf``-style, from the run directories): on ``cartpole-band/k50``,
-whose simplified masses and length are right, the refit took the masses to 0.43-0.49 kg (real
-0.5) and left ``u_parameters / u_force = 0.96-1.01`` (45 iterations); forced on by
-``"parameters"``, seeds 0-6 needed 7, 2, 2, 5, 3, 4 and 6 real rollouts against 4, 2, 3, 3, 3,
-3 and 2 with the force alone. On ``cartpole-mismatch/k25`` (simplified masses 0.65 and 0.375 kg,
+later search differs. Replayed on the data of every learned iteration of the 20-seed sweeps
+(``perf/correction_share.py``): on ``cartpole-band/k50`` and ``k25``, whose simplified masses
+and length are right, the refit left ``u_parameters / u_force = 0.96-1.01`` (73 iterations),
+on ``k50`` with the masses moved to 0.43-0.49 kg (real 0.5); forced on by ``"parameters"``,
+``k50``'s seeds 0-6 needed 7, 2, 2, 5, 3, 4 and 6 real rollouts against 4, 2, 3, 3, 3, 3 and
+2 with the force alone. On ``cartpole-mismatch/k25`` (simplified masses 0.65 and 0.375 kg,
 length 0.625 m; real 0.5 each) the ratio was 0.12-0.37 (93 iterations of the force's and the
 refit's sweeps), the fitted values 0.41-0.52 kg and 0.50-0.51 m, and the refit's 20 runs
 needed a median of 2 real rollouts against 4. ``"force"`` and ``"parameters"`` fit one of the
@@ -34,7 +34,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from simpilco.learners.correction import Correction, fit_correction
+from simpilco.learners.correction import SPREAD_FLOOR, Correction, fit_correction
 from simpilco.systems.protocols import CalibratableSystem
 
 __all__ = ["AUTO_SHARE", "CorrectionChoice", "fit_chosen_correction", "unexplained_share"]
@@ -58,8 +58,10 @@ class CorrectionChoice(NamedTuple):
 
 
 def unexplained_share(correction: Correction) -> float:
-    """``u`` of the module docstring: the share of the uncorrected error variance left."""
-    before = np.maximum(correction.error_std_before, np.finfo(float).tiny)
+    """``u`` of the module docstring: the share of the uncorrected error variance left (a
+    coordinate the simplified model gets exactly, spread below ``SPREAD_FLOOR``, as the fit
+    scales it)."""
+    before = np.maximum(correction.error_std_before, SPREAD_FLOOR)
     return float(np.mean((correction.error_std_after / before) ** 2))
 
 
@@ -86,6 +88,6 @@ def fit_chosen_correction(
     if force is None:
         return scaled, CorrectionChoice("parameters", None, left)
     left_by_force = unexplained_share(force)
-    keep = left <= AUTO_SHARE * left_by_force
-    chosen = (scaled, "parameters") if keep else (force, "force")
-    return chosen[0], CorrectionChoice(chosen[1], left_by_force, left)
+    if left <= AUTO_SHARE * left_by_force:
+        return scaled, CorrectionChoice("parameters", left_by_force, left)
+    return force, CorrectionChoice("force", left_by_force, left)
