@@ -21,22 +21,9 @@ from _output import print_results
 
 from simpilco.learners.api import open_run
 from simpilco.learners.correction_choice import fit_chosen_correction
+from simpilco.runs import run_directories
 from simpilco.runs.layout import read_rollouts
-from simpilco.runs.reading import is_run_directory
 from simpilco.systems import get_system
-
-
-def run_directories(paths: list[Path]) -> list[Path]:
-    """``paths``, each a run directory or a folder searched for run directories."""
-    found = []
-    for path in paths:
-        if is_run_directory(path):
-            found.append(path)
-        else:
-            found += sorted(
-                p.parent for p in path.rglob("config.json") if is_run_directory(p.parent)
-            )
-    return found
 
 
 def replay(path: Path) -> tuple[str, list[dict]]:
@@ -69,7 +56,7 @@ def main() -> None:
     parser.add_argument("paths", type=Path, nargs="+", help="run or benchmark directories")
     args = parser.parse_args()
     entries, ratios = [], defaultdict(list)
-    for path in run_directories(args.paths):
+    for path in (run for root in args.paths for run in run_directories(root)):
         system, found = replay(path)
         entries += found
         ratios[system] += [e["ratio"] for e in found if e["ratio"] is not None]

@@ -33,16 +33,16 @@ from pathlib import Path
 import numpy as np
 
 from simpilco.learners.recording import coverage_metrics, stored_gp_optimum
-from simpilco.runs import RunDirectoryError, read_run
+from simpilco.runs import RunDirectoryError, read_run, run_directories
 
 BANDS = ("observed", "latent")
 
 
 def _runs(paths: list[str]):
     for root in paths:
-        for config in sorted(Path(root).rglob("config.json")):
+        for path in run_directories(root):
             try:
-                yield read_run(config.parent)
+                yield read_run(path)
             except RunDirectoryError as exc:
                 print(f"skipped: {exc}", file=sys.stderr)
 

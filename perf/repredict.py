@@ -49,7 +49,7 @@ from simpilco.learners.policy_search import evaluate
 from simpilco.learners.progress import Reporter
 from simpilco.learners.recording import coverage_metrics, stored_gp_optimum
 from simpilco.learners.strategies import strategy
-from simpilco.runs import RunDirectoryError, read_run
+from simpilco.runs import RunDirectoryError, read_run, run_directories
 from simpilco.runs.layout import read_rollouts
 from simpilco.systems import get_system
 
@@ -132,14 +132,14 @@ def main() -> None:
     args = parser.parse_args()
     results = {}
     for root in args.paths:
-        for config in sorted(Path(root).rglob("config.json")):
+        for path in run_directories(root):
             try:
-                rows = repredict_run(config.parent)
+                rows = repredict_run(path)
             except RunDirectoryError as exc:
                 print(f"skipped: {exc}", file=sys.stderr)
                 continue
             if rows:
-                results[str(config.parent)] = rows
+                results[str(path)] = rows
     print_results(results)
 
 

@@ -18,6 +18,7 @@ from simpilco.runs import (
     RunDirectoryError,
     RunSummary,
     read_run,
+    run_directories,
     to_json,
 )
 from simpilco.systems import get_system
@@ -98,6 +99,18 @@ def test_read_run_of_a_running_run(tmp_path):
     assert record.learner["seed"] == 3 and record.system["name"] == "pendulum-spring/k100"
     (rollout,) = record.rollouts()
     assert rollout.seed == 7 and np.array_equal(rollout.controls, controls)
+
+
+def test_run_directories_finds_a_run_itself_and_every_run_of_a_benchmark(tmp_path):
+    seeds = [
+        tmp_path / "runs" / "residual" / "pendulum-spring" / "k100" / f"seed{s}" for s in (1, 0)
+    ]
+    for path in seeds:
+        make_run(path, [RANDOM])
+    (tmp_path / "runs" / "seed0.json").write_text("{}")  # a runner's state file, not a run
+    assert run_directories(tmp_path) == sorted(seeds)
+    assert run_directories(seeds[0]) == [seeds[0]]
+    assert run_directories(tmp_path / "missing") == []
 
 
 def test_a_line_missing_a_field_is_an_error_naming_it(tmp_path):

@@ -12,7 +12,7 @@ back by the parser the learners give :meth:`RunDirectory.open`.
 from simpilco.runs.directory import LearnerDocument, RunDirectory
 from simpilco.runs.files import read_json, to_json
 from simpilco.runs.layout import RunDirectoryError
-from simpilco.runs.reading import RunRecord, is_run_directory, read_run
+from simpilco.runs.reading import RunRecord, is_run_directory, read_run, run_directories
 from simpilco.runs.records import MetricsLine, RolloutRecord, RunSummary
 
 __all__ = [
@@ -26,5 +26,6 @@ __all__ = [
     "is_run_directory",
     "read_json",
     "read_run",
+    "run_directories",
     "to_json",
 ]

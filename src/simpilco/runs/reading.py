@@ -27,7 +27,7 @@ from simpilco.runs.layout import (
 from simpilco.runs.records import MetricsLine, RolloutRecord, RunSummary
 from simpilco.systems.registry import MODEL_ERRORS
 
-__all__ = ["RunRecord", "is_run_directory", "read_run"]
+__all__ = ["RunRecord", "is_run_directory", "read_run", "run_directories"]
 
 
 @dataclass(frozen=True)
@@ -64,6 +64,12 @@ class RunRecord:
 def is_run_directory(path: str | os.PathLike) -> bool:
     """Whether ``path`` holds a run's ``config.json`` (the run has started)."""
     return (Path(path) / CONFIG).is_file()
+
+
+def run_directories(root: str | os.PathLike) -> list[Path]:
+    """Every run directory at or below ``root`` (a run's or a benchmark's directory), in
+    order of their paths."""
+    return sorted(config.parent for config in Path(root).rglob(CONFIG) if config.is_file())
 
 
 def read_run(path: str | os.PathLike) -> RunRecord:
