@@ -114,6 +114,7 @@ __all__ = [
     "CorrectedSystem",
     "SPREAD_FLOOR",
     "corrected_step",
+    "declared_scales",
     "feature_half_ranges",
     "fit_correction",
     "scale_names",
@@ -346,12 +347,17 @@ def fit_correction(
     return Correction(weights, before.std(0), after.std(0), log_scales, parameters)
 
 
+def declared_scales(system) -> tuple[str, ...]:
+    """The physical scales ``system`` names for a calibration (``()``: none)."""
+    return tuple(system.scale_parameters) if isinstance(system, CalibratableSystem) else ()
+
+
 def scale_names(system) -> tuple[str, ...]:
     """The physical scales ``calibrate`` fits, or a :class:`ConfigError` naming the system."""
-    names = system.scale_parameters if isinstance(system, CalibratableSystem) else ()
+    names = declared_scales(system)
     if not names:
         raise ConfigError(
             f"correction = 'parameters' fits the simplified model's masses and lengths, and "
             f"{system.name!r} declares none (a built-in system does); use correction = 'force'"
         )
-    return tuple(names)
+    return names

@@ -34,8 +34,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from simpilco.learners.correction import SPREAD_FLOOR, Correction, fit_correction
-from simpilco.systems.protocols import CalibratableSystem
+from simpilco.learners.correction import (
+    SPREAD_FLOOR,
+    Correction,
+    declared_scales,
+    fit_correction,
+)
 
 __all__ = ["AUTO_SHARE", "CorrectionChoice", "fit_chosen_correction", "unexplained_share"]
 
@@ -77,11 +81,10 @@ def fit_chosen_correction(
     Raises:
         ConfigError: ``"parameters"`` on a system that names no scales.
     """
-    names = system.scale_parameters if isinstance(system, CalibratableSystem) else ()
     force = None
     if correction != "parameters":
         force = fit_correction(system, trajectories, held=held)
-        if correction == "force" or not names:
+        if correction == "force" or not declared_scales(system):
             return force, CorrectionChoice("force", unexplained_share(force), None)
     scaled = fit_correction(system, trajectories, held=held, calibrate=True)
     left = unexplained_share(scaled)
