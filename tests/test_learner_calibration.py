@@ -68,7 +68,7 @@ def test_zero_scales_are_the_simplified_model_and_a_scale_multiplies_its_paramet
 def test_a_system_without_physical_scales_is_refused_before_any_rollout(tmp_path):
     user = get_system("mountain-car")
     assert not isinstance(user, CalibratableSystem)
-    with pytest.raises(ConfigError, match="declares none"):
+    with pytest.raises(ConfigError, match="declares none.*use correction = 'auto'"):
         fit_correction(user, random_rollouts(user, 1, seed=0), calibrate=True)
     out = tmp_path / "run"
     with pytest.raises(ConfigError, match="correction = 'parameters'"):

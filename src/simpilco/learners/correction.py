@@ -358,6 +358,7 @@ def scale_names(system) -> tuple[str, ...]:
     if not names:
         raise ConfigError(
             f"correction = 'parameters' fits the simplified model's masses and lengths, and "
-            f"{system.name!r} declares none (a built-in system does); use correction = 'force'"
+            f"{system.name!r} declares none (a built-in system does); use correction = 'auto' "
+            "(the default, which then fits the force alone) or 'force'"
         )
     return names
