@@ -40,7 +40,6 @@ import platform
 import statistics
 import sys
 import time
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -55,22 +54,11 @@ from simpilco.learners.correction import CorrectedSystem
 from simpilco.learners.initial_policy import simplified_rollout
 from simpilco.learners.loop import run_centres
 from simpilco.learners.refinement import simplified_propagation
-from simpilco.runs import RunDirectory
+from simpilco.runs import RunDirectory, run_directories
 from simpilco.systems import get_system
 
 _DIVERGED = 0.1
 """Per-step error of the expected cost above which the Gaussian is called wrong."""
-
-
-def _run_directories(paths: list[str]) -> list[Path]:
-    found = []
-    for raw in paths:
-        path = Path(raw)
-        if (path / "config.json").is_file():
-            found.append(path)
-        else:
-            found.extend(sorted(p.parent for p in path.rglob("config.json")))
-    return found
 
 
 def _policies(run: RunDirectory, system, unravel) -> list[tuple[str, RBFParams, object]]:
@@ -137,7 +125,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.samples < 2:
         parser.error(f"--samples must be >= 2, got {args.samples}")
-    runs = _run_directories(args.paths)
+    runs = [run for root in args.paths for run in run_directories(root)]
     if not runs:
         parser.error("no run directory (config.json) found under the given paths")
     started = time.perf_counter()

@@ -69,7 +69,8 @@ def is_run_directory(path: str | os.PathLike) -> bool:
 def run_directories(root: str | os.PathLike) -> list[Path]:
     """Every run directory at or below ``root`` (a run's or a benchmark's directory), in
     order of their paths."""
-    return sorted(config.parent for config in Path(root).rglob(CONFIG) if config.is_file())
+    configs = Path(root).rglob(CONFIG)
+    return sorted(config.parent for config in configs if is_run_directory(config.parent))
 
 
 def read_run(path: str | os.PathLike) -> RunRecord:
