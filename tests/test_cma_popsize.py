@@ -26,7 +26,7 @@ def _searched_dimension(system, centres: int, monkeypatch) -> int:
 
     policy = RBFPolicy.for_system(system, centres)
     with monkeypatch.context() as patch:
-        patch.setattr(anchored_search, "cmaes", spy)
+        patch.setattr(anchored_search, "CMARun", spy)
         with pytest.raises(DimensionSeenError):
             anchored_search.anchored_cma(
                 system, policy, seed=0, sigma=1.0, popsize=4, generations=3

@@ -356,6 +356,26 @@ def test_predicted_replan_runs_the_lower_predicted_of_the_two_searches(tmp_path)
     assert it["replan"]["refine_J_after"] <= it["replan"]["refine_J_before"]
 
 
+def test_the_replanned_search_gets_the_extension_asked_for(tmp_path, monkeypatch):
+    """``replan_extension`` reaches the replan's CMA-ES (the first search gets none)."""
+    from simpilco.learners import replan as replan_module
+
+    seen = []
+
+    class ExtensionSeenError(Exception):
+        """The extension is all this needs."""
+
+    def spy(ctx, cma, system, index, extension=0):
+        seen.append(extension)
+        raise ExtensionSeenError
+
+    monkeypatch.setattr(replan_module, "cma_search", spy)
+    with pytest.raises(ExtensionSeenError):
+        learn("pendulum-spring/k100", "residual", 0, tmp_path / "run",
+              **{**_TINY_RUN, "replan_extension": 7})  # fmt: skip
+    assert seen == [7]
+
+
 def test_sampled_replan_runs_the_candidate_with_the_lowest_sampled_cost(tiny_run):
     result, lines = tiny_run
     replan = lines[1]["replan"]

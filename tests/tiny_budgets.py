@@ -12,7 +12,7 @@ TINY_BUDGETS = dict(policy_iterations=3, gp_iterations=10, gp_restarts=0, n_cent
 CMA_BUDGETS = dict(cma_generations=4, cma_popsize=6, cma_refine_iterations=3)
 TINY = dict(system_overrides={"duration": 1.0}, **TINY_BUDGETS, plots=False, quiet=True)
 TINY_CMA = {**TINY, **CMA_BUDGETS}
-TINY_RESIDUAL = {**TINY_CMA, "replan_generations": 3}
+TINY_RESIDUAL = {**TINY_CMA, "replan_generations": 3, "replan_extension": 0}
 
 
 def _flags(options: dict) -> list[str]:

@@ -47,7 +47,7 @@ from simpilco.learners.initial_policy import (
     rollouts_succeed,
     sampled_costs,
 )
-from simpilco.learners.optimisers import cmaes
+from simpilco.learners.optimisers import CMARun
 from simpilco.learners.residual import batched_step
 from simpilco.systems.integrate import open_loop_trajectory
 
@@ -65,6 +65,9 @@ _ANGLE_LENGTHSCALE = 0.7
 """Lengthscale of the sin/cos features (PILCO's cart-pole policy uses 0.7)."""
 _REJECT_KERNEL = 0.1
 """A spread centre must have kernel value below this with the goal."""
+EXTENSION_TARGET = 0.5
+"""Share of the held-out starts the chosen run's policy must succeed from (and from the mean)
+for an extended search (``extension > 0``) to stop before its extension is spent."""
 
 
 @jax.jit
@@ -214,6 +217,7 @@ def anchored_cma(
     n_starts: int = 16,
     n_check: int = 20,
     cost=None,
+    extension: int = 0,
     callback: Callable[[int, float], None] | None = None,
 ) -> InitialPolicy:
     """CMA-ES on the swing-up half of an LQR-anchored RBF policy (module docstring).
@@ -227,6 +231,11 @@ def anchored_cma(
     states, then has the lowest cost; the other runs' policies are its
     ``others``. ``cost`` (a :class:`~simpilco.systems.spec.CostSpec`) replaces the
     system's in what CMA-ES minimises, not in the goal's LQR or the success check.
+
+    With ``extension > 0``, while the best run's policy fails from the mean or from more
+    than ``1 - EXTENSION_TARGET`` of the held-out starts, that run goes on (pycma's state
+    kept) in steps of one run's share of ``generations``, up to ``extension`` generations
+    more in all; the best run is chosen again after each step.
     """
     started = time.perf_counter()
     D, F, M = system.state_dim, system.control_dim, policy.n_centres
@@ -255,30 +264,59 @@ def anchored_cma(
 
     model = simplified_model(system.simplified_step)
 
-    keys, flats = [], []
-    used = evaluations = 0
+    shift = [0]  # generations of the search before the current step of the advancing run
+
+    def report(g, f):
+        callback(shift[0] + g, f)
+
+    searches, assembles, results, keys, flats = [], [], [], [], []
+
+    def advance(k: int, budget: int) -> int:
+        """Run ``k`` of ``searches`` goes on for ``budget`` generations and its policy is
+        checked again; the generations it ran."""
+        before = results[k].iterations if k < len(results) else 0
+        shift[0] = used - before
+        result = searches[k].advance(budget)
+        flat = assembles[k](result.x[None])[0]
+        ok = rollouts_succeed(model, system, policy, flat, checks)
+        if k == len(results):
+            for grown in (results, keys, flats):
+                grown.append(None)
+        results[k], flats[k] = result, flat
+        keys[k] = (not ok[0], -float(np.mean(ok[1:])), result.value)
+        return result.iterations - before
+
+    used = 0
     for run in range(runs):
         assemble = structure()
         budget = (generations - used) // (runs - run)
         if budget < 1:
             break
-        result = cmaes(
-            lambda Z, assemble=assemble: sampled_costs(
-                model, system, policy, assemble(Z), starts, cost
-            ),
-            rng.standard_normal(n_spread * F),
-            sigma=sigma,
-            popsize=popsize,
-            max_generations=budget,
-            seed=int(rng.integers(1, 2**31 - 1)),
-            callback=None if callback is None else lambda g, f, o=used: callback(o + g, f),
+        assembles.append(assemble)
+        searches.append(
+            CMARun(
+                lambda Z, assemble=assemble: sampled_costs(
+                    model, system, policy, assemble(Z), starts, cost
+                ),
+                rng.standard_normal(n_spread * F),
+                sigma=sigma,
+                popsize=popsize,
+                seed=int(rng.integers(1, 2**31 - 1)),
+                callback=None if callback is None else report,
+            )
         )
-        used += result.iterations
-        evaluations += result.evaluations
-        flat = assemble(result.x[None])[0]
-        ok = rollouts_succeed(model, system, policy, flat, checks)
-        keys.append((not ok[0], -float(np.mean(ok[1:])), result.value))
-        flats.append(flat)
+        used += advance(run, budget)
+    step, limit = max(generations // runs, 1), used + extension
     best = min(range(len(keys)), key=keys.__getitem__)
+    while used < limit and _short_of_target(keys[best]) and not searches[best].finished:
+        used += advance(best, min(step, limit - used))
+        best = min(range(len(keys)), key=keys.__getitem__)
+    evaluations = sum(result.evaluations for result in results)
     found = finish_search(system, policy, flats[best], started, used, evaluations, runs)
     return dataclasses.replace(found, others=tuple(flats[:best] + flats[best + 1 :]))
+
+
+def _short_of_target(key) -> bool:
+    """Whether a run's success check (its key: failed from the mean, minus the share of
+    held-out starts it succeeded from, ...) falls short of ``EXTENSION_TARGET``."""
+    return key[0] or -key[1] < EXTENSION_TARGET

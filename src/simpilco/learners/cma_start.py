@@ -54,8 +54,12 @@ def with_popsize(cma: CMAOptions, system, n_centres: int) -> CMAOptions:
     return dataclasses.replace(cma, popsize=automatic_popsize(cma, system, n_centres))
 
 
-def cma_search(ctx: LearningContext, cma: CMAOptions, system, index: int) -> InitialPolicy:
-    """CMA-ES (sec. 3.3.1) on ``system``'s simplified model, anchored when it has a goal."""
+def cma_search(
+    ctx: LearningContext, cma: CMAOptions, system, index: int, extension: int = 0
+) -> InitialPolicy:
+    """CMA-ES (sec. 3.3.1) on ``system``'s simplified model, anchored when it has a goal;
+    the anchored search with ``extension`` generations for a chosen run that falls short
+    (:func:`~simpilco.learners.anchored_search.anchored_cma`)."""
     cma = with_popsize(cma, system, ctx.policy.n_centres)
     options = dict(
         seed=ctx.seed(index, "cma"),
@@ -65,7 +69,7 @@ def cma_search(ctx: LearningContext, cma: CMAOptions, system, index: int) -> Ini
         callback=ctx.progress(CMA_PROGRESS),
     )
     if anchored(cma, system):
-        return anchored_cma(system, ctx.policy, **options)
+        return anchored_cma(system, ctx.policy, extension=extension, **options)
     seed = ctx.seed(0, "policy-init")
     start = ctx.policy.init_params(seed, system.init_mean, system.init_cov)
     return plain_cma(system, ctx.policy, start, **options)

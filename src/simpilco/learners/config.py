@@ -154,6 +154,7 @@ ADDED_LATER: dict[str, Any] = {
     "noisy_observations": False,
     "replan_continue": "chosen",
     "warm_from_first": True,
+    "replan_extension": 0,
 }
 """``residual`` options added after its first runs, with the value that means "as
 before" (an older ``config.json`` without them resumes as it was made)."""

@@ -13,7 +13,7 @@ import scipy.optimize
 from jax.flatten_util import ravel_pytree
 from threadpoolctl import threadpool_limits
 
-__all__ = ["OptimisationResult", "lbfgs", "cmaes"]
+__all__ = ["CMARun", "OptimisationResult", "cmaes", "lbfgs"]
 
 
 @dataclass(frozen=True)
@@ -124,49 +124,98 @@ def cmaes(
         max_generations: budget; pycma's own stopping criteria apply too.
         seed: seeds pycma (whose own seed 0 would mean "random") and restarts.
 
+    The search is a :class:`CMARun` advanced once by ``max_generations``.
+    """
+    run = CMARun(batch_objective, x0, sigma=sigma, popsize=popsize, seed=seed, callback=callback)
+    return run.advance(max_generations)
+
+
+class CMARun:
+    """A CMA-ES search (pycma) that can be advanced, and advanced again from where it stopped.
+
+    Args: as :func:`cmaes`, less the budget, which each :meth:`advance` gives.
+
     When pycma stops on a flat fitness landscape (every candidate equally
     bad, typical of a saturating cost far from the target), the search
-    restarts from a new random point within the remaining generations.
+    restarts from a new random point within the remaining generations; when
+    it stops for another reason (converged), it is over and :meth:`advance`
+    returns at once.
 
     pycma's linear algebra runs on one BLAS thread: after JAX has started
     its own thread pool, multi-threaded OpenBLAS made pycma's
     eigendecomposition of a 65 x 65 covariance about 50 times slower
     (measured: 1000 generations 31-40 s instead of 6-8 s).
     """
-    with threadpool_limits(1, user_api="blas"):
-        return _cmaes(batch_objective, x0, sigma, popsize, max_generations, seed, callback)
 
+    def __init__(
+        self,
+        batch_objective: Callable[[np.ndarray], np.ndarray],
+        x0: np.ndarray,
+        *,
+        sigma: float,
+        popsize: int,
+        seed: int,
+        callback: Callable[[int, float], None] | None = None,
+    ) -> None:
+        self._objective, self._callback = batch_objective, callback
+        self._x0, self._sigma, self._popsize = np.asarray(x0, dtype=float), sigma, popsize
+        self._rng = np.random.default_rng(seed)
+        self._start = self._x0
+        self._es: cma.CMAEvolutionStrategy | None = None
+        self._finished = False
+        self._best_x, self._best_f = self._x0, np.inf
+        self._generations = self._evaluations = self._restarts = 0
+        self._stop = ""
 
-def _cmaes(batch_objective, x0, sigma, popsize, max_generations, seed, callback):
-    rng = np.random.default_rng(seed)
-    best_x, best_f = np.asarray(x0, dtype=float), np.inf
-    generation = evaluations = restarts = 0
-    start = best_x
-    stop = ""
-    while generation < max_generations:
-        options = {
-            "seed": int(rng.integers(1, 2**31 - 1)),
-            "maxiter": max_generations - generation,
-            "verbose": -9,
-        }
-        if popsize:
-            options["popsize"] = popsize
-        es = cma.CMAEvolutionStrategy(start, sigma, options)
-        while not es.stop():
+    @property
+    def finished(self) -> bool:
+        """Whether pycma ended the search (converged): advancing it changes nothing."""
+        return self._finished
+
+    def advance(self, generations: int) -> OptimisationResult:
+        """Run up to ``generations`` more generations; the best point of the whole search."""
+        limit = self._generations + generations
+        with threadpool_limits(1, user_api="blas"):
+            while self._generations < limit and not self._finished:
+                self._advance_strategy(limit)
+        return OptimisationResult(
+            self._best_x,
+            self._best_f,
+            self._generations,
+            self._evaluations + (0 if self._es is None else int(self._es.result.evaluations)),
+            self._restarts,
+            self._stop,
+        )
+
+    def _advance_strategy(self, limit: int) -> None:
+        """Generations of the current pycma strategy (a new one if none) up to ``limit``."""
+        if self._es is None:
+            options = {"seed": int(self._rng.integers(1, 2**31 - 1)), "verbose": -9}
+            if self._popsize:
+                options["popsize"] = self._popsize
+            self._es = cma.CMAEvolutionStrategy(self._start, self._sigma, options)
+        es = self._es
+        while self._generations < limit and not es.stop():
             candidates = es.ask()
-            values = np.asarray(batch_objective(np.stack(candidates)), dtype=float)
+            values = np.asarray(self._objective(np.stack(candidates)), dtype=float)
             values = np.where(np.isfinite(values), values, 1e10)
             es.tell(candidates, values.tolist())
-            generation += 1
-            if es.result.fbest < best_f:
-                best_x, best_f = np.asarray(es.result.xbest, dtype=float), float(es.result.fbest)
-            if callback is not None:
-                callback(generation, best_f)
-        evaluations += int(es.result.evaluations)
-        stop = ", ".join(f"{k}={v}" for k, v in es.stop().items())
-        if "tolflatfitness" not in es.stop():
-            break
+            self._generations += 1
+            if es.result.fbest < self._best_f:
+                self._best_x = np.asarray(es.result.xbest, dtype=float)
+                self._best_f = float(es.result.fbest)
+            if self._callback is not None:
+                self._callback(self._generations, self._best_f)
+        stopped = es.stop()
+        if not stopped:
+            self._stop = f"generation budget ({self._generations})"
+            return
+        self._evaluations += int(es.result.evaluations)
+        self._es = None
+        self._stop = ", ".join(f"{k}={v}" for k, v in stopped.items())
+        if "tolflatfitness" not in stopped:
+            self._finished = True
+            return
         # A flat landscape (every candidate equally bad): restart elsewhere.
-        restarts += 1
-        start = np.asarray(x0, dtype=float) + sigma * rng.standard_normal(best_x.shape)
-    return OptimisationResult(best_x, best_f, generation, evaluations, restarts, stop)
+        self._restarts += 1
+        self._start = self._x0 + self._sigma * self._rng.standard_normal(self._x0.shape)

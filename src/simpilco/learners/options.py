@@ -183,6 +183,13 @@ class ResidualOptions:
         "search's cma_generations",
         low=0,
     )
+    replan_extension: int = option_field(
+        600,
+        "most CMA-ES generations a replanned search adds to its chosen run while that run's "
+        "policy fails on the corrected model from the mean start or from more than half of "
+        "its held-out starts; 0 stops at replan_generations",
+        low=0,
+    )
     replan_continue: str = option_field(
         "chosen",
         "with replan_select = sampled, refine by continuation only the policy of the CMA-ES run "
