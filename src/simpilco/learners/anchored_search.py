@@ -47,7 +47,7 @@ from simpilco.learners.initial_policy import (
     rollouts_succeed,
     sampled_costs,
 )
-from simpilco.learners.optimisers import CMARun
+from simpilco.learners.optimisers import CMARun, OptimisationResult
 from simpilco.learners.residual import batched_step
 from simpilco.systems.integrate import open_loop_trajectory
 
@@ -264,59 +264,77 @@ def anchored_cma(
 
     model = simplified_model(system.simplified_step)
 
-    shift = [0]  # generations of the search before the current step of the advancing run
+    def check(flat) -> list[bool]:
+        return rollouts_succeed(model, system, policy, flat, checks)
+
+    shift = [0]  # generations of the search before the advancing run's own
 
     def report(g, f):
         callback(shift[0] + g, f)
 
-    searches, assembles, results, keys, flats = [], [], [], [], []
-
-    def advance(k: int, budget: int) -> int:
-        """Run ``k`` of ``searches`` goes on for ``budget`` generations and its policy is
-        checked again; the generations it ran."""
-        before = results[k].iterations if k < len(results) else 0
-        shift[0] = used - before
-        result = searches[k].advance(budget)
-        flat = assembles[k](result.x[None])[0]
-        ok = rollouts_succeed(model, system, policy, flat, checks)
-        if k == len(results):
-            for grown in (results, keys, flats):
-                grown.append(None)
-        results[k], flats[k] = result, flat
-        keys[k] = (not ok[0], -float(np.mean(ok[1:])), result.value)
-        return result.iterations - before
-
+    runs_made: list[_Run] = []
     used = 0
-    for run in range(runs):
+
+    def advance(run: _Run, budget: int) -> int:
+        shift[0] = used - run.generations
+        return run.advance(budget, check)
+
+    for k in range(runs):
         assemble = structure()
-        budget = (generations - used) // (runs - run)
+        budget = (generations - used) // (runs - k)
         if budget < 1:
             break
-        assembles.append(assemble)
-        searches.append(
-            CMARun(
-                lambda Z, assemble=assemble: sampled_costs(
-                    model, system, policy, assemble(Z), starts, cost
-                ),
-                rng.standard_normal(n_spread * F),
-                sigma=sigma,
-                popsize=popsize,
-                seed=int(rng.integers(1, 2**31 - 1)),
-                callback=None if callback is None else report,
-            )
+        search = CMARun(
+            lambda Z, assemble=assemble: sampled_costs(
+                model, system, policy, assemble(Z), starts, cost
+            ),
+            rng.standard_normal(n_spread * F),
+            sigma=sigma,
+            popsize=popsize,
+            seed=int(rng.integers(1, 2**31 - 1)),
+            callback=None if callback is None else report,
         )
-        used += advance(run, budget)
+        runs_made.append(_Run(search, assemble))
+        used += advance(runs_made[-1], budget)
     step, limit = max(generations // runs, 1), used + extension
-    best = min(range(len(keys)), key=keys.__getitem__)
-    while used < limit and _short_of_target(keys[best]) and not searches[best].finished:
+    best = min(runs_made, key=_Run.rank)
+    while used < limit and best.short_of_target() and not best.search.finished:
         used += advance(best, min(step, limit - used))
-        best = min(range(len(keys)), key=keys.__getitem__)
-    evaluations = sum(result.evaluations for result in results)
-    found = finish_search(system, policy, flats[best], started, used, evaluations, runs)
-    return dataclasses.replace(found, others=tuple(flats[:best] + flats[best + 1 :]))
+        best = min(runs_made, key=_Run.rank)
+    evaluations = sum(run.result.evaluations for run in runs_made)
+    found = finish_search(system, policy, best.flat, started, used, evaluations, runs)
+    return dataclasses.replace(found, others=tuple(r.flat for r in runs_made if r is not best))
 
 
-def _short_of_target(key) -> bool:
-    """Whether a run's success check (its key: failed from the mean, minus the share of
-    held-out starts it succeeded from, ...) falls short of ``EXTENSION_TARGET``."""
-    return key[0] or -key[1] < EXTENSION_TARGET
+@dataclasses.dataclass
+class _Run:
+    """One CMA-ES run of :func:`anchored_cma`: its search, its parameterisation (spread targets
+    to flat parameters) and, after each step, its best policy and that policy's check."""
+
+    search: CMARun
+    assemble: Callable[[np.ndarray], np.ndarray]
+    result: OptimisationResult | None = None
+    flat: np.ndarray | None = None
+    succeeded: tuple[bool, ...] = ()
+
+    @property
+    def generations(self) -> int:
+        return 0 if self.result is None else self.result.iterations
+
+    def advance(self, budget: int, check: Callable[[np.ndarray], list[bool]]) -> int:
+        """``budget`` generations more, the best policy checked; the generations it ran."""
+        before = self.generations
+        self.result = self.search.advance(budget)
+        self.flat = self.assemble(self.result.x[None])[0]
+        self.succeeded = tuple(check(self.flat))
+        return self.generations - before
+
+    def rank(self) -> tuple[bool, float, float]:
+        """The search's order: a success from the mean first, then the share of held-out
+        starts that succeed, then the cost CMA-ES minimised (lower is better)."""
+        return (not self.succeeded[0], -float(np.mean(self.succeeded[1:])), self.result.value)
+
+    def short_of_target(self) -> bool:
+        """Fails from the mean, or from more than ``1 - EXTENSION_TARGET`` of the held-out
+        starts."""
+        return not self.succeeded[0] or float(np.mean(self.succeeded[1:])) < EXTENSION_TARGET
