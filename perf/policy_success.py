@@ -1,7 +1,7 @@
 """How often the policy each learned iteration ran succeeds on the real system. Prints JSON.
 
 For every ``residual`` (or other learner's) run directory given, and every
-policy file of its learned iterations (``policies/policy_<i>.npz``), the share
+policy that made one of its recorded rollouts after the first (kind ``"policy"``), the share
 of ``--real-rollouts`` rollouts of the real system from fresh seeds
 (``100000 + k``, none of them the run's own) that pass the success test, as
 :func:`candidate_success.real_success` judges them, beside the iteration's own
@@ -27,8 +27,10 @@ from candidate_success import real_success
 from jax.flatten_util import ravel_pytree
 
 import simpilco.engine  # noqa: F401  (float64)
-from simpilco.engine import RBFParams, RBFPolicy
+from simpilco.engine import RBFPolicy
 from simpilco.learners import open_run
+from simpilco.learners.loop import run_centres
+from simpilco.learners.recording import stored_policy_params
 from simpilco.systems import get_system
 
 
@@ -37,20 +39,19 @@ def run_policies(path: Path, rollouts: int) -> dict:
     run = open_run(path)
     config = run.config
     system = get_system(config.system, **config.system_overrides)
-    iterations, policy, act = [], None, None
-    for index, line in enumerate(run.load_metrics()):
-        stored = run.load_arrays(f"policies/policy_{index:03d}.npz")
-        if stored is None or index == 0:
+    policy = RBFPolicy.for_system(system, run_centres(run, system))
+    act = jax.jit(policy.__call__)  # compiled once for the run's policies
+    metrics = run.load_metrics()
+    iterations = []
+    for record in run.load_rollouts():
+        if record.kind != "policy":
             continue
-        params = RBFParams(stored["centres"], stored["targets"], stored["log_lengthscales"])
-        if policy is None:  # one size per run: compiled once
-            policy = RBFPolicy.for_system(system, params.centres.shape[0])
-            act = jax.jit(policy.__call__)
-        flat = np.asarray(ravel_pytree(params)[0])
+        flat = np.asarray(ravel_pytree(stored_policy_params(run, record))[0])
         success, cost = real_success(system, policy, act, flat, rollouts)
+        line = metrics[record.index]
         iterations.append(
             {
-                "index": index,
+                "index": record.index,
                 "chosen": line.get("replan", {}).get("chosen"),
                 "realised_cost": round(float(line["realised_cost"]), 3),
                 "real_success": success,
