@@ -329,12 +329,17 @@ class _Run:
         self.succeeded = tuple(check(self.flat))
         return self.generations - before
 
+    @property
+    def held_out_share(self) -> float:
+        """Share of the held-out starts (all but the mean, the first) that succeed."""
+        return float(np.mean(self.succeeded[1:]))
+
     def rank(self) -> tuple[bool, float, float]:
         """The search's order: a success from the mean first, then the share of held-out
         starts that succeed, then the cost CMA-ES minimised (lower is better)."""
-        return (not self.succeeded[0], -float(np.mean(self.succeeded[1:])), self.result.value)
+        return (not self.succeeded[0], -self.held_out_share, self.result.value)
 
     def short_of_target(self) -> bool:
         """Fails from the mean, or from more than ``1 - EXTENSION_TARGET`` of the held-out
         starts."""
-        return not self.succeeded[0] or float(np.mean(self.succeeded[1:])) < EXTENSION_TARGET
+        return not self.succeeded[0] or self.held_out_share < EXTENSION_TARGET
