@@ -25,11 +25,15 @@ is replayed, as ``perf/replan_profile.py`` does) and the model it chose with
 
 ``rules`` gives the candidate each way of choosing picks and its real
 success: ``sampled`` (the learner's), ``uncertain`` and ``best`` (the
-highest real success, what a perfect choice would get).
+highest real success, what a perfect choice would get). With ``--previous``
+the policy that ran before the iteration (unchanged) is one more candidate,
+``previous``, which ``sampled_with_previous`` may pick; ``sampled`` and
+``uncertain`` still choose among the iteration's own candidates.
 
 Usage::
 
     .venv/bin/python perf/candidate_success.py RUN_DIR --rollouts 1 --real-rollouts 20
+    .venv/bin/python perf/candidate_success.py RUN_DIR --rollouts 2,3 --previous
 """
 
 from __future__ import annotations
@@ -41,6 +45,7 @@ import jax.numpy as jnp
 import numpy as np
 from _output import print_results
 from _replay import Iteration, iterations, replay_arguments, residual_run
+from jax.flatten_util import ravel_pytree
 
 from simpilco.engine import cost, dynamics_features
 from simpilco.engine.gp import predict
@@ -130,12 +135,17 @@ def policy_scores(ctx, model, flat, starts, rollouts: int, act) -> dict:
     }
 
 
-def candidate_success(path, indices: list[int], rollouts: int) -> list[dict]:
+def candidate_success(
+    path, indices: list[int], rollouts: int, previous: bool = False
+) -> list[dict]:
     """One entry per iteration of the ``residual`` run ``path`` (module docstring)."""
     entries = []
     with residual_run(path, Reporter(quiet=True)) as ctx:
         for it in iterations(ctx, indices):
             names, flats = _candidates(ctx, it)
+            if previous:
+                names = [*names, "previous"]
+                flats = np.vstack([flats, np.asarray(ravel_pytree(it.start)[0])])
             entries.append(_entry(ctx, it, names, flats, rollouts))
     return entries
 
@@ -171,7 +181,10 @@ def _entry(ctx, it: Iteration, names: list[str], flats: np.ndarray, rollouts: in
     act = jax.jit(ctx.policy.__call__)  # compiled once for every candidate
     real = [real_success(ctx.system, ctx.policy, act, flat, rollouts) for flat in flats]
     success = np.array([r[0] for r in real])
-    picks = {rule: int(np.argmin(values)) for rule, values in scores.items()}
+    own = len(names) - (names[-1] == "previous")  # the iteration's own candidates
+    picks = {rule: int(np.argmin(values[:own])) for rule, values in scores.items()}
+    if own < len(names):
+        picks["sampled_with_previous"] = int(np.argmin(scores["sampled"]))
     picks["best"] = int(np.argmax(success))
     return {
         "rollout": it.index,
@@ -195,9 +208,12 @@ def _entry(ctx, it: Iteration, names: list[str], flats: np.ndarray, rollouts: in
 def main() -> None:
     parser = replay_arguments(__doc__.splitlines()[0])
     parser.add_argument("--real-rollouts", type=int, default=20, help="real rollouts a candidate")
+    parser.add_argument(
+        "--previous", action="store_true", help="score the policy that ran before as well"
+    )
     args = parser.parse_args()
     indices = [int(i) for i in args.rollouts.split(",")]
-    entries = candidate_success(args.run, indices, args.real_rollouts)
+    entries = candidate_success(args.run, indices, args.real_rollouts, args.previous)
     print_results({"benchmark": "candidate success", "run": str(args.run), "iterations": entries})
 
 
