@@ -184,7 +184,7 @@ class ResidualOptions:
         low=0,
     )
     replan_extension: int = option_field(
-        600,
+        300,
         "most CMA-ES generations a replanned search adds to its chosen run while that run's "
         "policy fails on the corrected model from the mean start or from more than half of "
         "its held-out starts; 0 stops at replan_generations",

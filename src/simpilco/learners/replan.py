@@ -8,16 +8,17 @@ CMA-ES generations (300 by default, two thirds of the first search's: on
 the corrected model of ``cartpole-band/k25``, seed 0, 300 generations found
 a policy of cost 6.1 where 900 found 6.0, in a third of the time; a search
 started from the previous policy instead stayed at 31-37 with 150-300
-generations). A stiffer band needs more: with ``replan_extension`` (600 by
+generations). A stiffer band needs more: with ``replan_extension`` (300 by
 default) the search's chosen run goes on, up to that many generations more, while
 its policy fails on the corrected model from the mean start or from more than half
 of its held-out starts (:func:`~simpilco.learners.anchored_search.anchored_cma`). On
 the first corrected models of ``cartpole-band/k120`` (two runs, three CMA-ES seeds
 each, ``perf/replan_budget.py``) 300 generations gave policies that pass the success
 test from a median 17 % and 9 % of 100 fresh starts, 900 from 50 % and 59 %, and 300
-with the extension from 41 % and 59 %, in 400-900 generations; on ``k50``'s, 300
-generations from 3 % and 8 %, with the extension from 8 % and 34 % (700-900
-generations). The search then picks one of the results:
+with an extension of 300 or 600 from 41 % and 59 %; on ``k50``'s, 300 generations from
+3 % and 8 %, with either extension from 8 % and 33-34 %. In whole runs (``k50`` seeds
+0-3, ``k120`` seeds 0-1) both extensions needed 19 real rollouts in all, and 300 cost
+less time. The search then picks one of the results:
 
 * ``replan_select = "predicted"``: the CMA-ES policy refined under the
   corrected model's propagation, then L-BFGS with the GP; the lower
