@@ -143,14 +143,19 @@ def candidate_success(
     with residual_run(path, Reporter(quiet=True)) as ctx:
         for it in iterations(ctx, indices):
             names, flats = _candidates(ctx, it)
+            own = len(names)  # the iteration's own candidates; "previous" follows them
             if previous:
                 names = [*names, "previous"]
                 flats = np.vstack([flats, np.asarray(ravel_pytree(it.start)[0])])
-            entries.append(_entry(ctx, it, names, flats, rollouts))
+            entries.append(_entry(ctx, it, names, flats, rollouts, own))
     return entries
 
 
-def _entry(ctx, it: Iteration, names: list[str], flats: np.ndarray, rollouts: int) -> dict:
+def _entry(
+    ctx, it: Iteration, names: list[str], flats: np.ndarray, rollouts: int, own: int
+) -> dict:
+    """The scores, successes and rules' picks of the candidates ``names``; the rules other
+    than ``sampled_with_previous`` and ``best`` choose among the first ``own``."""
     system, gp = ctx.system, it.gp
     starts = system.sample_initial_states(
         np.random.default_rng(ctx.seed(it.index, "sampled")), SAMPLED_STARTS
@@ -181,7 +186,6 @@ def _entry(ctx, it: Iteration, names: list[str], flats: np.ndarray, rollouts: in
     act = jax.jit(ctx.policy.__call__)  # compiled once for every candidate
     real = [real_success(ctx.system, ctx.policy, act, flat, rollouts) for flat in flats]
     success = np.array([r[0] for r in real])
-    own = len(names) - (names[-1] == "previous")  # the iteration's own candidates
     picks = {rule: int(np.argmin(values[:own])) for rule, values in scores.items()}
     if own < len(names):
         picks["sampled_with_previous"] = int(np.argmin(scores["sampled"]))
