@@ -129,11 +129,30 @@ def features(x: jnp.ndarray, angles: Sequence[int]) -> jnp.ndarray:
     return _features(jnp.asarray(x), tuple(angles))
 
 
+def _take(x: jnp.ndarray, indices: Sequence[int]) -> jnp.ndarray:
+    """``x[..., indices]`` for static ``indices``: one slice for each run of consecutive
+    indices, concatenated.
+
+    Indexing with an index list is a gather, which XLA's CPU backend does not fuse with
+    the arithmetic around it; slices it does. The values are the same. In a population's
+    rollouts on ``residual``'s corrected cart-pole (the fitted force's features at every
+    RK4 stage) the gathers were about a third of the scoring.
+    """
+    runs: list[list[int]] = []
+    for i in indices:
+        if runs and i == runs[-1][1]:
+            runs[-1][1] += 1
+        else:
+            runs.append([i, i + 1])
+    parts = [x[..., a:b] for a, b in runs]
+    return parts[0] if len(parts) == 1 else jnp.concatenate(parts, axis=-1)
+
+
 @partial(jax.jit, static_argnums=1)
 def _features(x: jnp.ndarray, angles: tuple[int, ...]) -> jnp.ndarray:
     D = x.shape[-1]
     if not angles:
         return x
-    sine, cosine = sincos(x[..., list(angles)])
+    sine, cosine = sincos(_take(x, angles))
     z = jnp.concatenate([x, sine, cosine], axis=-1)
-    return z[..., list(feature_indices(D, angles))]
+    return _take(z, feature_indices(D, angles))
