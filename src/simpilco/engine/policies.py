@@ -26,6 +26,7 @@ from typing import Any, NamedTuple, Protocol
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.scipy.linalg import cho_factor, cho_solve
 
 from simpilco.engine.gaussian import MomentMatch, chain, symmetrise
 from simpilco.engine.moment_matching import gp_mean_moments
@@ -113,14 +114,15 @@ class LinearParams(NamedTuple):
 
 
 def _rbf_beta(params: RBFParams) -> jnp.ndarray:
-    """``(F, N)`` weights ``(K_a + sn^2 I)^{-1} t_a`` of the policy's GP."""
+    """``(F, N)`` weights ``(K_a + sn^2 I)^{-1} t_a`` of the policy's GP, by Cholesky
+    factorisation (``K_a + sn^2 I`` is symmetric positive definite: ``sn^2 = 10^-4``)."""
 
     def one(log_l, t):
         c = params.centres * jnp.exp(-log_l)
         sq = (c * c).sum(1)
         d = jnp.maximum(sq[:, None] + sq[None, :] - 2.0 * c @ c.T, 0.0)
         K = RBF_SIGNAL_STD**2 * jnp.exp(-0.5 * d) + RBF_NOISE_STD**2 * jnp.eye(c.shape[0])
-        return jnp.linalg.solve(K, t)
+        return cho_solve(cho_factor(K, lower=True), t)
 
     return jax.vmap(one, in_axes=(0, 1))(params.log_lengthscales, params.targets)
 
@@ -183,11 +185,21 @@ class RBFPolicy(_Policy):
         return self._pre_squash_prepared(self.prepare(params), state)
 
     def _pre_squash_prepared(self, prepared: RBFParams, state: jnp.ndarray) -> jnp.ndarray:
-        """``g(f(x)) = sum_i k(f(x), c_i) beta_i`` with ``beta = prepared.targets`` (N, F)."""
+        """``g_a(f(x)) = sum_i k_a(f(x), c_i) beta_ai`` with ``beta = prepared.targets`` (N, F).
+
+        With ``s_a = exp(-log_lengthscales_a)`` the squared distance is expanded as
+        ``|s_a (c_i - f)|^2 = |s_a c_i|^2 + |s_a f|^2 - 2 (s_a c_i) . (s_a f)`` (clamped at
+        0): one product of the ``(N, P)`` scaled centres with the scaled features instead of
+        an ``(N, P)`` difference per state, which a batch of rollouts evaluates several times
+        faster.
+        """
         f = features(state, self.angle_indices)
-        scale = jnp.exp(-prepared.log_lengthscales)[:, None, :]
-        diff = (prepared.centres[None, :, :] - f[None, None, :]) * scale
-        k = RBF_SIGNAL_STD**2 * jnp.exp(-0.5 * (diff * diff).sum(-1))  # (F, N)
+        scale = jnp.exp(-prepared.log_lengthscales)  # (F, P)
+        centres = prepared.centres[None, :, :] * scale[:, None, :]  # (F, N, P)
+        point = f[None, :] * scale  # (F, P)
+        cross = jnp.einsum("anp,ap->an", centres, point)
+        sq = (centres * centres).sum(-1) + (point * point).sum(-1)[:, None] - 2.0 * cross
+        k = RBF_SIGNAL_STD**2 * jnp.exp(-0.5 * jnp.maximum(sq, 0.0))  # (F, N)
         return (k * prepared.targets.T).sum(1)
 
     def __call__(self, params: RBFParams, state: jnp.ndarray) -> jnp.ndarray:
