@@ -16,6 +16,11 @@ Usage::
 
     .venv/bin/python perf/cma_generation.py
     .venv/bin/python perf/cma_generation.py --systems cartpole-band/k25 --repeats 20
+    .venv/bin/python perf/cma_generation.py --systems cartpole-band/k25 --corrected RUN_DIR
+
+``--corrected RUN_DIR`` (a ``residual`` run of the system) also scores the same population on
+the corrected model the run fitted before its first learned iteration
+(``policies/policy_001.npz``): the model that the replanned search's generations roll out.
 
 Run it alone on the machine, with ``SIMPILCO_JAX_CACHE=off`` or a fresh
 folder, so that the first call compiles.
@@ -26,6 +31,7 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+from pathlib import Path
 
 import cma
 import numpy as np
@@ -35,8 +41,10 @@ from threadpoolctl import threadpool_limits
 
 from simpilco.engine import RBFPolicy
 from simpilco.engine.residual import simplified_model
+from simpilco.learners import open_run
 from simpilco.learners.anchored_search import anchored_cma, spread_centres
 from simpilco.learners.compile_watch import compilations
+from simpilco.learners.correction import CorrectedSystem
 from simpilco.learners.initial_policy import sampled_costs
 from simpilco.learners.strategies import strategy
 from simpilco.systems import get_system
@@ -47,22 +55,28 @@ def _policy(system) -> RBFPolicy:
     return RBFPolicy.for_system(system, strategy("residual").default_centres(system))
 
 
-def generation_ms(name: str, repeats: int) -> dict:
+def generation_ms(name: str, repeats: int, corrected: Path | None = None) -> dict:
     system = get_system(name)
+    scored = system
+    if corrected is not None:
+        run = open_run(corrected)
+        saved = run.load_arrays("policies/policy_001.npz")
+        scored = CorrectedSystem.from_arrays(system, saved, run.config.options.held_force)
     policy = _policy(system)
     rng = np.random.default_rng(0)
     start = policy.init_params(0, system.init_mean, np.eye(system.state_dim))
     flat = np.asarray(ravel_pytree(start)[0])
     flats = flat + 0.3 * rng.standard_normal((40, flat.size))
     starts = np.vstack([system.init_mean, system.sample_initial_states(rng, 15)])
-    model = simplified_model(system.simplified_step)
+    model = simplified_model(scored.simplified_step)
     sampled_costs(model, system, policy, flats, starts)
     times = []
     for _ in range(repeats):
         clock = time.perf_counter()
         sampled_costs(model, system, policy, flats, starts)
         times.append(1e3 * (time.perf_counter() - clock))
-    return {"generation_ms_median": statistics.median(times), "repeats": repeats}
+    key = "generation_ms_median" if corrected is None else "corrected_generation_ms_median"
+    return {key: statistics.median(times), "repeats": repeats}
 
 
 def pycma_ms(name: str, generations: int = 200) -> dict:
@@ -104,10 +118,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--systems", default="pendulum-spring/k100,cartpole-band/k25")
     parser.add_argument("--repeats", type=int, default=10)
+    parser.add_argument("--corrected", type=Path, help="a residual run of the (one) system")
     args = parser.parse_args()
     out = {}
     for name in args.systems.split(","):
         out[name] = {**search_start(name), **generation_ms(name, args.repeats), **pycma_ms(name)}
+        if args.corrected is not None:
+            out[name] |= generation_ms(name, args.repeats, args.corrected)
     print_results({"benchmark": "CMA-ES generation and start", "cases": out})
 
 
