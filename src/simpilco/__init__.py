@@ -5,6 +5,6 @@ Importing any of simpilco's numerical packages (:mod:`simpilco.engine`,
 the package root itself loads no JAX.
 """
 
-__version__ = "0.9.21"
+__version__ = "0.9.22"
 
 __all__ = ["__version__"]
