@@ -277,6 +277,16 @@ def test_augment_angles_match_monte_carlo(seed, D, angles, spread):
     assert_moments_match_mc(fm, cov, mc_moments(x, f))
 
 
+@pytest.mark.parametrize("D,angles", [(2, (1,)), (4, (3,)), (5, (1, 3)), (5, (0, 2, 3)), (3, ())])
+def test_features_are_the_state_without_its_angles_then_their_sines_then_cosines(D, angles):
+    """``features`` against NumPy on a batch of shape (2, 3, D), angles in any position."""
+    x = np.random.default_rng(D + len(angles)).uniform(-4.0, 4.0, (2, 3, D))
+    kept = [i for i in range(D) if i not in angles]
+    a = x[..., list(angles)]
+    expected = np.concatenate([x[..., kept], np.sin(a), np.cos(a)], axis=-1)
+    np.testing.assert_allclose(np.asarray(features(jnp.asarray(x), angles)), expected, atol=1e-15)
+
+
 # ----------------------------------------------------------------------------- squash
 
 
