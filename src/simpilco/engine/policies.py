@@ -190,8 +190,9 @@ class RBFPolicy(_Policy):
         With ``s_a = exp(-log_lengthscales_a)`` the squared distance is expanded as
         ``|s_a (c_i - f)|^2 = |s_a c_i|^2 + |s_a f|^2 - 2 (s_a c_i) . (s_a f)`` (clamped at
         0): one product of the ``(N, P)`` scaled centres with the scaled features instead of
-        an ``(N, P)`` difference per state, which a batch of rollouts evaluates several times
-        faster.
+        an ``(N, P)`` difference per state. In a CMA-ES population's 640 cart-pole rollouts the
+        policy then costs about 1 ms instead of 17 (``docs/notes/iteration-cost.md``, section
+        12).
         """
         f = features(state, self.angle_indices)
         scale = jnp.exp(-prepared.log_lengthscales)  # (F, P)
